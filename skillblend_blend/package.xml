@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>skillblend_blend</name>
+  <version>0.1.0</version>
+  <description>Skill sequencing: LSPB blends, GMR-tolerance gap closing, QP transitions, time parameterisation, metrics, and the blend node.</description>
+  <maintainer email="dev@skillblend.invalid">skillblend developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>skillblend_msgs</exec_depend>
+  <exec_depend>skillblend_driver</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

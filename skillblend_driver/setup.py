@@ -1,0 +1,27 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'skillblend_driver'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='skillblend developers',
+    maintainer_email='dev@skillblend.invalid',
+    description='UR5e driver node: ur_rtde and MuJoCo backends.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'driver = skillblend_driver.driver_node:main',
+        ],
+    },
+)

@@ -1,0 +1,31 @@
+"""The Jazzy ``main`` every skillblend node uses: spin, exit 0 on SIGINT without a traceback."""
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+
+def spin_node(node_factory, args=None, threads=1):
+    """Create the node with ``node_factory()``, spin it, clean up.
+
+    ``threads`` > 1 spins a MultiThreadedExecutor (nodes whose service callbacks wait on
+    other services need it, with reentrant callback groups).
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_factory()
+        if threads > 1:
+            executor = MultiThreadedExecutor(num_threads=threads)
+            executor.add_node(node)
+            executor.spin()
+        else:
+            rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            shutdown = getattr(node, 'shutdown', None)
+            if shutdown is not None:
+                shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

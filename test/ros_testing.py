@@ -1,0 +1,155 @@
+"""pytest plugin (``-p ros_testing``): real node processes and an rclpy client on an isolated ROS domain.
+
+Node tests start the installed console scripts (``install/<pkg>/lib/<pkg>/<exe>``), exactly
+what ``ros2 run`` starts, and talk to them over rclpy. Each pytest process picks its own
+ROS_DOMAIN_ID (discovery is LOCALHOST-only, set by tools/env.sh) so parallel runs do not meet.
+"""
+import os
+import pathlib
+import signal
+import subprocess
+import time
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+SHARED_DEMOS = ROOT.parent / 'shared' / 'data' / 'ur5e_demos'
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_LOG_DIR', str(ROOT / 'build' / 'ros_log'))
+# Domain ids 1..100 are valid with LOCALHOST discovery; pick from the pid unless told.
+os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+
+
+def _installed_executable(package, executable):
+    path = ROOT / 'install' / package / 'lib' / package / executable
+    if not path.exists():
+        pytest.fail(f'{path} is not built: run `make build` (tests run through `make test`)')
+    return path
+
+
+class NodeProcess:
+    """A node started as its own process; ``stop()`` sends SIGINT and returns the exit code."""
+
+    def __init__(self, package, executable, parameters=None, log_dir=None, env=None):
+        self.name = f'{package}/{executable}'
+        cmd = [str(_installed_executable(package, executable)), '--ros-args']
+        for key, value in (parameters or {}).items():
+            cmd += ['-p', f'{key}:={_param_text(value)}']
+        log_name = f'{executable}-{os.getpid()}-{time.monotonic_ns()}.log'
+        self.log_path = pathlib.Path(log_dir or ROOT / 'build' / 'test_logs') / log_name
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        self._log = open(self.log_path, 'w')
+        child_env = dict(os.environ)
+        child_env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
+        child_env.update(env or {})
+        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, env=child_env)
+
+    def alive(self):
+        return self.proc.poll() is None
+
+    def output(self):
+        self._log.flush()
+        return self.log_path.read_text(errors='replace')
+
+    def stop(self, timeout=15.0):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        return self.proc.returncode
+
+    def kill(self):
+        self.proc.kill()
+        self.proc.wait()
+        self._log.close()
+
+
+def _param_text(value):
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, list | tuple):
+        return '[' + ','.join(_param_text(v) for v in value) + ']'
+    return str(value)
+
+
+@pytest.fixture
+def launch_node(tmp_path):
+    """Start nodes; at teardown each gets SIGINT and must exit 0 without a traceback."""
+    started = []
+
+    def _launch(package, executable, parameters=None, env=None):
+        node = NodeProcess(package, executable, parameters, log_dir=tmp_path, env=env)
+        started.append(node)
+        return node
+
+    yield _launch
+    failures = []
+    for node in started:
+        if node.proc.returncode is not None and node._log.closed:
+            continue
+        code = node.stop()
+        text = node.output()
+        if code != 0 or 'Traceback' in text:
+            failures.append(f'{node.name} exited {code} on SIGINT:\n{text[-3000:]}')
+    if failures:
+        pytest.fail('\n\n'.join(failures))
+
+
+@pytest.fixture
+def ros_node():
+    """An rclpy node in this test process for clients and subscriptions."""
+    rclpy = pytest.importorskip('rclpy')
+    rclpy.init()
+    node = rclpy.create_node(f'test_client_{os.getpid()}')
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+@pytest.fixture
+def shared_demos():
+    """The real UR5e demonstrations in ../shared/data/ur5e_demos (skips when absent)."""
+    if not (SHARED_DEMOS / 'Up_B').is_dir():
+        pytest.skip(f'real UR5e demos not found at {SHARED_DEMOS} (they live in the shared folder beside the repo)')
+    return SHARED_DEMOS
+
+
+def wait_for_service(node, client, timeout=30.0):
+    """Wait for a service server to appear, spinning ``node``."""
+    import rclpy
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if client.wait_for_service(timeout_sec=0.1):
+            return
+        rclpy.spin_once(node, timeout_sec=0.0)
+    pytest.fail(f'service {client.srv_name} did not appear within {timeout} s')
+
+
+def call_service(node, client, request, timeout=60.0):
+    """Call a service and return its response (fails the test on timeout)."""
+    import rclpy
+
+    wait_for_service(node, client)
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    if not future.done():
+        pytest.fail(f'service {client.srv_name} did not answer within {timeout} s')
+    return future.result()
+
+
+def wait_for(predicate, node, timeout=10.0):
+    """Spin ``node`` until ``predicate()`` is true; return False on timeout."""
+    import rclpy
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        rclpy.spin_once(node, timeout_sec=0.01)
+    return predicate()

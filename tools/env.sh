@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Run a command inside the skillblend environment: the venv, the colcon install space, and
+# ROS settings that keep runs on this machine from seeing each other.
+#   tools/env.sh <command> [args...]
+set -e
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+export VIRTUAL_ENV="$ROOT/.venv"
+export PATH="$ROOT/.venv/bin:$PATH"
+export AMENT_PREFIX_PATH="$ROOT/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export CMAKE_PREFIX_PATH="$ROOT/.venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+if [ -f "$ROOT/install/setup.bash" ]; then
+  # setup.bash reads unset variables
+  set +u
+  # shellcheck disable=SC1091
+  source "$ROOT/install/setup.bash"
+fi
+export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+export ROS_LOG_DIR="${ROS_LOG_DIR:-$ROOT/build/ros_log}"
+export MUJOCO_GL="${MUJOCO_GL:-egl}"
+export PYTHONDONTWRITEBYTECODE=1
+# A parent bootstrapped by ros-wheels-bootstrapper passes its guard on; clear it so the
+# child re-execs with this environment's LD_LIBRARY_PATH.
+unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
+exec "$@"
