@@ -49,7 +49,8 @@ class NodeProcess:
         return self.proc.poll() is None
 
     def output(self):
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text(errors='replace')
 
     def stop(self, timeout=15.0):
@@ -90,8 +91,8 @@ def launch_node(tmp_path):
     yield _launch
     failures = []
     for node in started:
-        if node.proc.returncode is not None and node._log.closed:
-            continue
+        if node._log.closed:
+            continue  # the test stopped or killed it itself and checked what it wanted
         code = node.stop()
         text = node.output()
         if code != 0 or 'Traceback' in text:

@@ -1,0 +1,1 @@
+"""skillblend_bringup."""
