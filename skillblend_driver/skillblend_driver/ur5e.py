@@ -97,3 +97,80 @@ def within_position_limits(q, margin=0.0):
     """True where every joint of ``q`` (shape (..., 6)) is inside the limits shrunk by ``margin`` [rad]."""
     q = np.asarray(q, dtype=float)
     return np.all((q >= POSITION_LOWER + margin) & (q <= POSITION_UPPER - margin), axis=-1)
+
+
+def jacobian(q):
+    """Geometric Jacobian of the flange in the base frame by the nominal DH model.
+
+    Parameters
+    ----------
+    q : array_like, shape (6,)
+
+    Returns
+    -------
+    J : ndarray, shape (6, 6)
+        Rows: linear velocity [m/s] then angular velocity [rad/s] per unit joint velocity.
+    """
+    q = np.asarray(q, dtype=float)
+    T = np.eye(4)
+    origins, axes = [T[:3, 3].copy()], [T[:3, 2].copy()]
+    for i in range(DOF):
+        ct, st = np.cos(q[i]), np.sin(q[i])
+        ca, sa = np.cos(DH_ALPHA[i]), np.sin(DH_ALPHA[i])
+        A = np.array([[ct, -st * ca, st * sa, DH_A[i] * ct],
+                      [st, ct * ca, -ct * sa, DH_A[i] * st],
+                      [0.0, sa, ca, DH_D[i]],
+                      [0.0, 0.0, 0.0, 1.0]])
+        T = T @ A
+        origins.append(T[:3, 3].copy())
+        axes.append(T[:3, 2].copy())
+    p_end = origins[-1]
+    J = np.zeros((6, DOF))
+    for i in range(DOF):
+        J[:3, i] = np.cross(axes[i], p_end - origins[i])
+        J[3:, i] = axes[i]
+    return J
+
+
+def inverse_kinematics(position, quaternion, q_seed, tol=1e-6, max_iterations=200, damping=1e-3):
+    """Flange pose -> joint positions near ``q_seed`` by damped least squares on the DH model.
+
+    Parameters
+    ----------
+    position : array_like, shape (3,)
+        Flange position in the base frame [m].
+    quaternion : array_like, shape (4,)
+        Flange orientation (x, y, z, w).
+    q_seed : array_like, shape (6,)
+        Start of the iteration [rad]; the solution is the one in its branch.
+
+    Returns
+    -------
+    q : ndarray, shape (6,)
+
+    Raises
+    ------
+    ValueError
+        If the pose is not reached within ``tol`` (unreachable or too far from the seed),
+        or the solution leaves the joint limits.
+    """
+    target_p = np.asarray(position, dtype=float)
+    target_R = Rotation.from_quat(quaternion)
+    q = np.asarray(q_seed, dtype=float).copy()
+    for _ in range(max_iterations):
+        T = forward_kinematics(q)
+        error = np.concatenate([target_p - T[:3, 3],
+                                (target_R * Rotation.from_matrix(T[:3, :3]).inv()).as_rotvec()])
+        if np.linalg.norm(error) < tol:
+            break
+        J = jacobian(q)
+        step = J.T @ np.linalg.solve(J @ J.T + damping ** 2 * np.eye(6), error)
+        # Cap the step so the iteration stays in the seed's branch.
+        scale = min(1.0, 0.2 / max(np.abs(step).max(), 1e-12))
+        q += scale * step
+    else:
+        raise ValueError(f'inverse kinematics did not converge (residual {np.linalg.norm(error):.2e}) '
+                         f'for position {target_p.tolist()}')
+    if not within_position_limits(q):
+        raise ValueError(f'inverse kinematics solution {q.tolist()} is outside the UR5e joint limits')
+    return q

@@ -29,3 +29,31 @@ def test_fk_matches_recorded_flange_pose(shared_demos):
 @pytest.mark.parametrize('bad', [np.full(6, 7.0), np.array([0, 0, 3.3, 0, 0, 0])])
 def test_limits_reject_out_of_range(bad):
     assert not ur5e.within_position_limits(bad)
+
+
+def test_jacobian_matches_finite_differences():
+    rng = np.random.default_rng(0)
+    q = ur5e.HOME + rng.uniform(-0.5, 0.5, 6)
+    J = ur5e.jacobian(q)
+    eps = 1e-6
+    for i in range(6):
+        dq = np.zeros(6)
+        dq[i] = eps
+        p1, q1 = ur5e.flange_pose(q + dq)
+        p0, q0 = ur5e.flange_pose(q - dq)
+        np.testing.assert_allclose((p1 - p0) / (2 * eps), J[:3, i], atol=1e-6)
+        w = (Rotation.from_quat(q1) * Rotation.from_quat(q0).inv()).as_rotvec() / (2 * eps)
+        np.testing.assert_allclose(w, J[3:, i], atol=1e-6)
+
+
+def test_inverse_kinematics_recovers_a_configuration():
+    rng = np.random.default_rng(1)
+    q_true = ur5e.HOME + rng.uniform(-0.4, 0.4, 6)
+    position, quaternion = ur5e.flange_pose(q_true)
+    q = ur5e.inverse_kinematics(position, quaternion, q_true + 0.1)
+    np.testing.assert_allclose(q, q_true, atol=1e-5)
+
+
+def test_inverse_kinematics_rejects_unreachable_pose():
+    with pytest.raises(ValueError, match='did not converge'):
+        ur5e.inverse_kinematics([3.0, 0.0, 0.0], [0, 0, 0, 1], ur5e.HOME)
