@@ -16,7 +16,8 @@ all: build
 
 setup: $(STAMP)
 
-$(STAMP): requirements.txt requirements-dev.txt constraints.lock tools/fix_ros_cmake.py
+$(STAMP): requirements.txt requirements-dev.txt constraints.lock tools/fix_ros_cmake.py tools/system_deps.sh
+	tools/system_deps.sh
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --disable-pip-version-check -q -r requirements-dev.txt -c constraints.lock
 	$(VENV)/bin/python tools/fix_ros_cmake.py $(VENV)

@@ -1,0 +1,143 @@
+"""Skill sequences ("tasks") and the reference study's experiment matrix. ROS-free.
+
+A task file is YAML::
+
+    start: home                  # or a list of 6 joint positions [rad]
+    end: home                    # optional; omitted = end at the last skill
+    options: {parabolic_blend: true, qp_transition: true, time_parameterize: true}
+    steps:
+      - {skill: up_b, method: gmr, gripper: close, dwell: 0.5}
+      - {skill: down_b, method: gmr}
+
+Named configurations (``home``) come from ``skillblend_driver.ur5e`` or from the caller.
+"""
+import dataclasses
+import pathlib
+
+import numpy as np
+import yaml
+
+from skillblend_driver import ur5e
+
+METHODS = ('dmp', 'gmr')
+GRIPPER = ('', 'open', 'close')
+
+
+@dataclasses.dataclass
+class Step:
+    """One step; fields as skillblend_msgs/msg/SkillStep (durations [s], configurations [rad])."""
+
+    skill: str
+    method: str = 'dmp'
+    start: tuple = ()
+    goal: tuple = ()
+    duration: float = 0.0
+    dwell: float = 0.0
+    gripper: str = ''
+
+    def __post_init__(self):
+        if not self.skill:
+            raise ValueError('a step needs a skill name')
+        if self.method not in METHODS:
+            raise ValueError(f'step {self.skill!r}: method must be one of {METHODS}, not {self.method!r}')
+        if self.gripper not in GRIPPER:
+            raise ValueError(f'step {self.skill!r}: gripper must be one of {GRIPPER}, not {self.gripper!r}')
+        for name in ('start', 'goal'):
+            value = tuple(float(v) for v in getattr(self, name))
+            if value and (len(value) != ur5e.DOF or not np.all(np.isfinite(value))):
+                raise ValueError(f'step {self.skill!r}: {name} must be {ur5e.DOF} finite joint positions')
+            setattr(self, name, value)
+        if self.duration < 0 or self.dwell < 0:
+            raise ValueError(f'step {self.skill!r}: duration and dwell must be >= 0')
+
+
+@dataclasses.dataclass
+class Options:
+    """Blend options; fields as skillblend_msgs/msg/BlendOptions (0 = the blend node's default)."""
+
+    parabolic_blend: bool = False
+    blend_window: int = 0
+    gmr_tolerance: bool = False
+    qp_transition: bool = False
+    time_parameterize: bool = False
+    velocity_scale: float = 0.0
+    acceleration_scale: float = 0.0
+
+    def __post_init__(self):
+        for name in ('velocity_scale', 'acceleration_scale'):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f'{name} must be in [0, 1] (a fraction of the UR5e limits)')
+        if self.blend_window < 0:
+            raise ValueError('blend_window must be >= 0')
+
+
+@dataclasses.dataclass
+class Task:
+    steps: list
+    start: np.ndarray
+    end: np.ndarray | None = None
+    options: Options = dataclasses.field(default_factory=Options)
+
+
+def resolve_configuration(value, named):
+    """A configuration given by name (``named[value]``) or as 6 numbers [rad] -> ndarray (6,)."""
+    if isinstance(value, str):
+        if value not in named:
+            raise ValueError(f'unknown configuration {value!r}; known: {sorted(named)}')
+        return np.asarray(named[value], dtype=float)
+    q = np.asarray(value, dtype=float)
+    if q.shape != (ur5e.DOF,) or not np.all(np.isfinite(q)):
+        raise ValueError(f'a configuration must be {ur5e.DOF} finite joint positions [rad], got {value!r}')
+    return q
+
+
+def load_task(path, named=None):
+    """Read a YAML task file (see the module docstring) into a :class:`Task`."""
+    named = {'home': ur5e.HOME, **(named or {})}
+    data = yaml.safe_load(pathlib.Path(path).read_text())
+    if not isinstance(data, dict) or not isinstance(data.get('steps'), list) or not data['steps']:
+        raise ValueError(f'{path}: a task file needs a non-empty list `steps`')
+    steps = [Step(**s) if isinstance(s, dict) else Step(skill=str(s)) for s in data['steps']]
+    start = resolve_configuration(data.get('start', 'home'), named)
+    end = resolve_configuration(data['end'], named) if data.get('end') is not None else None
+    return Task(steps=steps, start=start, end=end, options=Options(**(data.get('options') or {})))
+
+
+def reference_steps(method_b='dmp', method_a='dmp', goals=None):
+    """The reference task: pick the peg at B, insert into and extract from A, place it at B.
+
+    home -> up_b (descend, close) -> down_b (lift) -> insert_a -> extract_a -> up_b (descend,
+    open) -> down_b -> home. ``goals`` maps skill name -> goal override (e.g. for a moved A).
+    """
+    goals = goals or {}
+
+    def step(skill, method, **kw):
+        return Step(skill=skill, method=method, goal=tuple(goals.get(skill, ())), **kw)
+
+    return [
+        step('up_b', method_b, gripper='close', dwell=0.6),
+        step('down_b', method_b),
+        step('insert_a', method_a),
+        step('extract_a', method_a),
+        step('up_b', method_b, gripper='open', dwell=0.6),
+        step('down_b', method_b),
+    ]
+
+
+_QP_TP = dict(parabolic_blend=True, qp_transition=True, time_parameterize=True)
+
+#: The reference study's experiment matrix: name -> (method at B, method at A, options, what it shows).
+EXPERIMENTS = {
+    'no_blend': ('dmp', 'dmp', Options(), 'DMP skills played back to back, straight rest-to-rest transfers'),
+    'blend': ('dmp', 'dmp', Options(parabolic_blend=True), 'DMP skills joined by parabolic (LSPB) blends'),
+    'dmp_only': ('dmp', 'dmp', Options(parabolic_blend=True, time_parameterize=True),
+                 'DMP for every skill, blends, time-parameterised transfers'),
+    'gmr_only': ('gmr', 'gmr', Options(parabolic_blend=True, time_parameterize=True),
+                 'GMR for every skill, blends, time-parameterised transfers'),
+    'dmp_qp': ('dmp', 'dmp', Options(**_QP_TP), 'DMP skills, QP transitions'),
+    'gmr_qp': ('gmr', 'gmr', Options(**_QP_TP), 'GMR skills, QP transitions'),
+    'dmp_b_gmr_a': ('dmp', 'gmr', Options(**_QP_TP), 'DMP at B, GMR at A, QP transitions'),
+    'gmr_b_dmp_a': ('gmr', 'dmp', Options(**_QP_TP), 'GMR at B, DMP at A, QP transitions'),
+    'full': ('gmr', 'gmr', Options(gmr_tolerance=True, **_QP_TP),
+             'blend + GMR tolerance + QP + time parameterisation'),
+}
