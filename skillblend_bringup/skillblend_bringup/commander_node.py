@@ -44,7 +44,7 @@ INTERFACES = {
 }
 
 
-class NodeNotRunning(RuntimeError):
+class NodeNotRunningError(RuntimeError):
     """A skillblend node that a call needs is not reachable."""
 
 
@@ -77,12 +77,12 @@ class SkillCommander(Node):
 
     def _not_running(self, name):
         _, node, how = INTERFACES.get(name, (None, name.strip('/').split('/')[0], ''))
-        return NodeNotRunning(f'the {node} node is not running ({name} not found within '
+        return NodeNotRunningError(f'the {node} node is not running ({name} not found within '
                               f'{self.discovery_timeout:g} s): start it with `skillblend up`'
                               + (f' or `{how}`' if how else ''))
 
     def call(self, name, request, timeout=60.0):
-        """Call service ``name`` and return the response; NodeNotRunning / TimeoutError otherwise."""
+        """Call service ``name`` and return the response; NodeNotRunningError / TimeoutError otherwise."""
         client = self._client(name)
         if not client.wait_for_service(timeout_sec=self.discovery_timeout):
             raise self._not_running(name)
@@ -156,7 +156,8 @@ class SkillCommander(Node):
         while self._joint_state is None and time.monotonic() < deadline:
             rclpy.spin_once(self, timeout_sec=0.05)
         if self._joint_state is None:
-            raise NodeNotRunning(f'no /joint_states within {timeout:g} s: is the driver running (`skillblend up`)?')
+            raise NodeNotRunningError(f'no /joint_states within {timeout:g} s: '
+                                      'is the driver running (`skillblend up`)?')
         index = {n: i for i, n in enumerate(self._joint_state.name)}
         return np.array([self._joint_state.position[index[n]] for n in ur5e.JOINT_NAMES])
 
@@ -167,7 +168,7 @@ class SkillCommander(Node):
         each feedback message.
         """
         if not self._execute.wait_for_server(timeout_sec=self.discovery_timeout):
-            raise NodeNotRunning('the driver node is not running (/driver/execute_trajectory not found): '
+            raise NodeNotRunningError('the driver node is not running (/driver/execute_trajectory not found): '
                                  'start it with `skillblend up` or `ros2 run skillblend_driver driver`')
         goal = ExecuteTrajectory.Goal(trajectory=trajectory)
         send = self._execute.send_goal_async(goal, feedback_callback=(lambda m: feedback(m.feedback))

@@ -1,0 +1,339 @@
+"""The ``skillblend`` command: thin calls over the skillblend ROS interfaces.
+
+For installs without the ros2 CLI (and a convenience with it). Every subcommand that talks to a
+node says clearly which node is missing and how to start it.
+"""
+import argparse
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from skillblend_driver import ur5e
+
+DEFAULT_DATA_DIR = pathlib.Path('data')
+
+
+def _data_layout(data_dir):
+    data_dir = pathlib.Path(data_dir).resolve()
+    return {'data_dir': data_dir, 'skill_dir': data_dir / 'skills', 'demo_dir': data_dir / 'demos'}
+
+
+def node_parameters(data_dir, backend='sim', robot_ip='', real_time=True, object_a_offset=(0.0, 0.0, 0.0)):
+    """Parameters of each node for ``skillblend up`` (one data tree shared by recorder and lfd)."""
+    layout = _data_layout(data_dir)
+    driver = {'backend': backend, 'sim.real_time': real_time,
+              'sim.object_a_offset': [float(v) for v in object_a_offset]}
+    if robot_ip:
+        driver['robot_ip'] = robot_ip
+    return {
+        'driver': driver,
+        'admittance': {},
+        'recorder': {'data_dir': str(layout['demo_dir'])},
+        'operator': {},
+        'lfd': {'data_dir': str(layout['data_dir']), 'skill_dir': str(layout['skill_dir'])},
+        'blend': {},
+    }
+
+
+def _commander():
+    import rclpy
+
+    from skillblend_bringup.commander_node import SkillCommander
+
+    rclpy.init()
+    return SkillCommander()
+
+
+def _shutdown(commander):
+    import rclpy
+
+    commander.destroy_node()
+    rclpy.try_shutdown()
+
+
+def _check(response, what):
+    if not response.success:
+        raise RuntimeError(f'{what} failed: {response.message}')
+    return response
+
+
+# --- subcommands -----------------------------------------------------------------------------
+
+def cmd_up(args):
+    from skillblend_bringup.processes import NODES, NodeGroup
+
+    names = args.nodes or ([n for n in NODES if n != 'operator'] if args.backend == 'rtde' else list(NODES))
+    params = node_parameters(args.data_dir, args.backend, args.robot_ip, not args.fast)
+    log_dir = pathlib.Path(args.data_dir) / 'logs'
+    with NodeGroup(log_dir) as group:
+        for name in names:
+            group.start(name, params[name])
+            print(f'started {name} (log {log_dir / (name + ".log")})')
+        print('all nodes up; Ctrl-C stops them')
+        try:
+            while True:
+                group.check_alive()
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            print('stopping')
+    return 0
+
+
+def cmd_import(args):
+    from skillblend_lfd import importer
+
+    argv = [str(args.folder), '--out', str(args.out), '--skill', args.skill, '--rate', str(args.rate)]
+    return importer.main(argv)
+
+
+def cmd_learn(args):
+    commander = _commander()
+    try:
+        res = _check(commander.learn(args.skill, args.method, args.demos, args.space, args.n_basis,
+                                     args.n_components, not args.no_trim), f'learning {args.skill}')
+        print(f'{res.message}\nlearned {res.info.name}: methods {list(res.info.methods)}, {res.info.n_demos} demos, '
+              f'{res.info.dof} dof, {res.info.duration:.3f} s; reproduction RMSE {res.reproduction_rmse:.4g}')
+    finally:
+        _shutdown(commander)
+    return 0
+
+
+def cmd_skills(args):
+    commander = _commander()
+    try:
+        skills = commander.list_skills()
+        if not skills:
+            print('no skills learned yet')
+        for s in skills:
+            print(f'{s.name:16s} methods={",".join(s.methods):8s} demos={s.n_demos:3d} dof={s.dof} '
+                  f'space={s.space} duration={s.duration:.3f} s')
+    finally:
+        _shutdown(commander)
+    return 0
+
+
+def parse_step(text):
+    """``skill[:method[:gripper]]`` -> Step (method dmp by default)."""
+    from skillblend_bringup.task import Step
+
+    parts = text.split(':')
+    if len(parts) > 3:
+        raise ValueError(f'step {text!r}: use skill[:method[:gripper]]')
+    return Step(skill=parts[0], method=parts[1] if len(parts) > 1 else 'dmp',
+                gripper=parts[2] if len(parts) > 2 else '', dwell=0.5 if len(parts) > 2 else 0.0)
+
+
+def _task_from_args(args):
+    from skillblend_bringup.task import Options, Task, load_task, resolve_configuration
+
+    if args.task:
+        task = load_task(args.task)
+    else:
+        if not args.steps:
+            raise ValueError('give steps (skill[:method[:gripper]] ...) or --task FILE')
+        task = Task(steps=[parse_step(s) for s in args.steps], start=ur5e.HOME, options=Options())
+    named = {'home': ur5e.HOME}
+    if args.start:
+        task.start = resolve_configuration(_config_arg(args.start), named)
+    if args.end:
+        task.end = resolve_configuration(_config_arg(args.end), named)
+    flags = {'parabolic_blend': args.blend, 'gmr_tolerance': args.gmr_tolerance, 'qp_transition': args.qp,
+             'time_parameterize': args.time_parameterize}
+    for name, on in flags.items():
+        if on:
+            setattr(task.options, name, True)
+    for name in ('blend_window', 'velocity_scale', 'acceleration_scale'):
+        if getattr(args, name) is not None:
+            setattr(task.options, name, getattr(args, name))
+    task.options.__post_init__()
+    return task
+
+
+def _config_arg(text):
+    return text if not any(c.isdigit() for c in text) else [float(v) for v in text.split(',')]
+
+
+def save_trajectory(path, t, q, qd=None):
+    """Write a trajectory as .npz (t (n,) [s], q (n, 6) [rad], optional qd), atomically."""
+    path = pathlib.Path(path)
+    tmp = path.with_name(path.name + '.tmp.npz')
+    arrays = {'t': np.asarray(t, float), 'q': np.asarray(q, float)}
+    if qd is not None:
+        arrays['qd'] = np.asarray(qd, float)
+    np.savez(tmp, **arrays)
+    tmp.replace(path)
+
+
+def load_trajectory(path):
+    """Read a trajectory .npz written by :func:`save_trajectory` (validated, never unpickled)."""
+    with np.load(path, allow_pickle=False) as data:
+        if 't' not in data or 'q' not in data:
+            raise ValueError(f'{path}: a trajectory file needs arrays t and q')
+        t, q = np.asarray(data['t'], float), np.asarray(data['q'], float)
+        qd = np.asarray(data['qd'], float) if 'qd' in data else None
+    if t.ndim != 1 or q.shape != (t.size, ur5e.DOF) or not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
+        raise ValueError(f'{path}: t must be (n,) and q (n, {ur5e.DOF}), all finite')
+    return t, q, qd
+
+
+def cmd_sequence(args):
+    from skillblend_bringup.conversions import options_to_msg, step_to_msg
+    from skillblend_driver.conversions import joint_trajectory_to_arrays
+
+    task = _task_from_args(args)
+    commander = _commander()
+    try:
+        res = _check(commander.sequence([step_to_msg(s) for s in task.steps], task.start,
+                                        task.end if task.end is not None else (), options_to_msg(task.options),
+                                        args.execute), 'sequencing')
+        print(res.message)
+        for label, m in (('blended', res.metrics), ('plain concatenation', res.unblended_metrics)):
+            print(f'{label:20s} duration {m.duration:7.3f} s  peak |qdd| {max(m.peak_acceleration, default=0):7.3f} '
+                  f'rad/s^2  RMS jerk {m.rms_jerk:8.3f}  max velocity jump {m.max_velocity_jump:.4f} rad/s')
+        if args.execute:
+            print(f'executed: max tracking error {res.max_tracking_error:.5f} rad')
+        if args.out:
+            t, q, qd, _ = joint_trajectory_to_arrays(res.trajectory)
+            save_trajectory(args.out, t, q, qd)
+            print(f'trajectory written to {args.out}')
+    finally:
+        _shutdown(commander)
+    return 0
+
+
+def cmd_execute(args):
+    from skillblend_driver.conversions import arrays_to_joint_trajectory
+
+    t, q, qd = load_trajectory(args.trajectory)
+    commander = _commander()
+    try:
+        result = commander.execute(arrays_to_joint_trajectory(t, q, qd))
+        _check(result, 'execution')
+        print(f'{result.message}\nmax tracking error {result.max_tracking_error:.5f} rad')
+    finally:
+        _shutdown(commander)
+    return 0
+
+
+def cmd_teach(args):
+    from skillblend_bringup import teach
+
+    commander = _commander()
+    try:
+        bags = teach.teach(commander, args.skill, args.demos, seed=args.seed)
+        for bag in bags:
+            print(bag)
+    finally:
+        _shutdown(commander)
+    return 0
+
+
+def cmd_report(args):
+    from skillblend_bringup import report
+
+    path = report.write_report(pathlib.Path(args.out))
+    print(f'report written to {path}')
+    return 0
+
+
+def cmd_demo(args):
+    from skillblend_bringup import demo
+
+    return demo.run(out=pathlib.Path(args.out), demos=args.demos, n_demos=args.n_demos, quick=args.quick,
+                    experiments=args.experiments, data_dir=args.data_dir)
+
+
+# --- argument parsing ------------------------------------------------------------------------
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog='skillblend', description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest='command', required=True)
+
+    p = sub.add_parser('up', help='start the nodes (sim backend by default) until Ctrl-C')
+    p.add_argument('--backend', choices=('sim', 'rtde'), default='sim')
+    p.add_argument('--robot-ip', default='', help='the arm (rtde backend)')
+    p.add_argument('--data-dir', default=DEFAULT_DATA_DIR, type=pathlib.Path)
+    p.add_argument('--fast', action='store_true', help='sim as fast as possible (not for teaching)')
+    p.add_argument('--nodes', nargs='*', help='only these nodes')
+    p.set_defaults(func=cmd_up)
+
+    p = sub.add_parser('import', help='text recordings (record_j.txt ...) -> demo bags')
+    p.add_argument('folder', type=pathlib.Path)
+    p.add_argument('--skill', required=True)
+    p.add_argument('--out', required=True, type=pathlib.Path)
+    p.add_argument('--rate', type=float, default=500.0, help='[Hz]')
+    p.set_defaults(func=cmd_import)
+
+    p = sub.add_parser('learn', help='learn a skill from demo bags (/lfd/learn_skill)')
+    p.add_argument('skill')
+    p.add_argument('--method', choices=('dmp', 'gmr'), default='dmp')
+    p.add_argument('--demos', nargs='+', required=True, help='bag folders or folders of bags (inside data_dir)')
+    p.add_argument('--space', choices=('joint', 'cartesian'), default='joint')
+    p.add_argument('--n-basis', type=int, default=0)
+    p.add_argument('--n-components', type=int, default=0)
+    p.add_argument('--no-trim', action='store_true', help='keep the demos\' idle start and end')
+    p.set_defaults(func=cmd_learn)
+
+    p = sub.add_parser('skills', help='list learned skills')
+    p.set_defaults(func=cmd_skills)
+
+    p = sub.add_parser('sequence', help='blend skills into one trajectory (/blend/sequence_skills)')
+    p.add_argument('steps', nargs='*', help='skill[:method[:gripper]], e.g. up_b:gmr:close down_b:dmp')
+    p.add_argument('--task', type=pathlib.Path, help='YAML task file instead of steps')
+    p.add_argument('--start', help='home or 6 comma-separated joint positions [rad]')
+    p.add_argument('--end', help='home or 6 comma-separated joint positions [rad]')
+    p.add_argument('--blend', action='store_true', help='parabolic (LSPB) blends')
+    p.add_argument('--blend-window', type=int, dest='blend_window')
+    p.add_argument('--gmr-tolerance', action='store_true')
+    p.add_argument('--qp', action='store_true', help='QP transitions')
+    p.add_argument('--time-parameterize', action='store_true')
+    p.add_argument('--velocity-scale', type=float, dest='velocity_scale')
+    p.add_argument('--acceleration-scale', type=float, dest='acceleration_scale')
+    p.add_argument('--execute', action='store_true', help='run it on the robot (driver)')
+    p.add_argument('--out', type=pathlib.Path, help='write the trajectory (.npz)')
+    p.set_defaults(func=cmd_sequence)
+
+    p = sub.add_parser('execute', help='execute a trajectory file (.npz from `sequence --out`)')
+    p.add_argument('trajectory', type=pathlib.Path)
+    p.set_defaults(func=cmd_execute)
+
+    p = sub.add_parser('teach', help='teach demos in sim through the operator and admittance')
+    p.add_argument('--skill', required=True, help='up_b | down_b | insert_a | extract_a')
+    p.add_argument('--demos', type=int, default=5)
+    p.add_argument('--seed', type=int, default=0)
+    p.set_defaults(func=cmd_teach)
+
+    p = sub.add_parser('report', help='re-write the report page from results.json')
+    p.add_argument('--out', default='report')
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser('demo', help='the whole reference study in simulation, with a report')
+    p.add_argument('--out', default='report')
+    p.add_argument('--demos', type=pathlib.Path, help='learn from recordings (../shared/data/ur5e_demos) instead')
+    p.add_argument('--n-demos', type=int, default=5, help='taught demos per skill')
+    p.add_argument('--quick', action='store_true', help='fewer demos and experiments (for tests)')
+    p.add_argument('--experiments', nargs='*', help='only these experiments')
+    p.add_argument('--data-dir', type=pathlib.Path, help='default: <out>/data')
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args) or 0
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # noqa: BLE001 - a command line reports every failure as one clear line
+        from skillblend_bringup.commander_node import NodeNotRunningError
+
+        kind = 'error' if isinstance(exc, NodeNotRunningError | ValueError | RuntimeError | FileNotFoundError |
+                                     TimeoutError | ConnectionError) else type(exc).__name__
+        print(f'skillblend {args.command}: {kind}: {exc}', file=sys.stderr)
+        return 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,186 @@
+"""The reference-study report: ``results.json`` and a Markdown page with tables and figures. ROS-free.
+
+``results.json`` holds one entry per experiment with its options and the measured figures, so the
+report can be checked and compared run to run; ``index.md`` is written from it alone.
+"""
+import json
+import math
+import pathlib
+import tempfile
+
+RESULTS = 'results.json'
+PAGE = 'index.md'
+
+#: (key in an entry's executed metrics, column title, format)
+COLUMNS = (
+    ('duration', 'duration [s]', '{:.2f}'),
+    ('peak_velocity', 'peak abs(qd) [rad/s]', '{:.3f}'),
+    ('peak_acceleration', 'peak abs(qdd) [rad/s²]', '{:.3f}'),
+    ('rms_acceleration', 'RMS ‖qdd‖ [rad/s²]', '{:.3f}'),
+    ('rms_jerk', 'RMS ‖jerk‖ [rad/s³]', '{:.2f}'),
+)
+
+
+def atomic_write_text(path, text):
+    """Write ``text`` to ``path`` through a temporary file and rename (never half-written)."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile('w', dir=path.parent, prefix=path.name + '.', suffix='.tmp', delete=False) as f:
+        f.write(text)
+        tmp = pathlib.Path(f.name)
+    tmp.replace(path)
+
+
+def write_results(out, results):
+    """Write ``results`` (a dict: meta + experiments list) to ``out/results.json``."""
+    atomic_write_text(pathlib.Path(out) / RESULTS, json.dumps(_finite(results), indent=2, sort_keys=False) + '\n')
+
+
+def load_results(out):
+    path = pathlib.Path(out) / RESULTS
+    if not path.is_file():
+        raise FileNotFoundError(f'{path} not found: run `skillblend demo --out {out}` first')
+    data = json.loads(path.read_text())
+    if not isinstance(data, dict) or not isinstance(data.get('experiments'), list):
+        raise ValueError(f'{path}: expected an object with a list "experiments"')
+    return data
+
+
+def _finite(value):
+    """JSON has no NaN/inf: store them as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
+def _cell(metrics, key, fmt):
+    if not metrics or metrics.get(key) is None:
+        return '–'
+    value = metrics[key]
+    if isinstance(value, list):
+        if not value or any(v is None for v in value):
+            return '–'  # a joint without a finite figure: show none rather than a partial maximum
+        value = max(value)
+    return fmt.format(value)
+
+
+def _options_text(options):
+    names = {'parabolic_blend': 'blend', 'gmr_tolerance': 'GMR tol.', 'qp_transition': 'QP',
+             'time_parameterize': 'time param.'}
+    on = [label for key, label in names.items() if options.get(key)]
+    return ', '.join(on) if on else 'none'
+
+
+def _table(entries, metrics_key, extra_columns=()):
+    head = ['experiment', 'skills B / A', 'joining'] + [c[1] for c in COLUMNS] + [c[0] for c in extra_columns]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for e in entries:
+        m = e.get(metrics_key) or {}
+        row = [e['name'], f"{e['method_b']} / {e['method_a']}", _options_text(e.get('options', {}))]
+        row += [_cell(m, key, fmt) for key, _, fmt in COLUMNS]
+        row += [fn(e) for _, fn in extra_columns]
+        lines.append('| ' + ' | '.join(row) + ' |')
+    return '\n'.join(lines)
+
+
+def _yes_no(value):
+    return '–' if value is None else ('yes' if value else '**no**')
+
+
+def render_page(results):
+    """The Markdown page for ``results`` (as written by the demo)."""
+    meta = results.get('meta', {})
+    entries = results['experiments']
+    lines = ['# skillblend: the reference study in simulation', '']
+    lines += [f"Task: {meta.get('task', 'home → pick at B → insert/extract at A → place at B → home')}.", '']
+    if meta.get('mode'):
+        lines += [f"Skills from: {meta['mode']}.", '']
+    lines += ['## Executed runs', '',
+              'Figures from the joint states measured in simulation while each trajectory was executed '
+              '(500 Hz), not from the plan.', '']
+    extra = (('max tracking error [rad]', lambda e: _cell(e, 'max_tracking_error', '{:.4f}')),
+             ('task done', lambda e: _yes_no(e.get('task_success'))),
+             ('velocity jump [rad/s]', lambda e: _cell(e.get('executed_metrics'), 'max_velocity_jump', '{:.4f}')))
+    lines += [_table(entries, 'executed_metrics', extra), '']
+    lines += ['## Planned trajectories against plain concatenation', '',
+              'The blend node returns, for every request, the planned trajectory and the same skills '
+              'played back to back with straight rest-to-rest joint moves between them.', '']
+    lines += [_table(entries, 'metrics', (('plain: duration [s]', lambda e: _cell(e.get('unblended_metrics'),
+                                                                                   'duration', '{:.2f}')),
+                                          ('plain: peak abs(qdd)', lambda e: _cell(e.get('unblended_metrics'),
+                                                                                   'peak_acceleration', '{:.3f}')))),
+              '']
+    lines += ['## What each experiment is', '']
+    for e in entries:
+        lines.append(f"- **{e['name']}**: {e.get('description', '')}. Options: `{json.dumps(e.get('options', {}))}`."
+                     + (f" {e['note']}" if e.get('note') else ''))
+    lines.append('')
+    if results.get('variant'):
+        v = results['variant']
+        lines += ['## Adaptation: object A moved', '',
+                  f"Object A moved by {v.get('object_a_offset')} m; the A skills were re-generated by DMP with the "
+                  f"new goals. Task done: {_yes_no(v.get('task_success'))}; duration "
+                  f"{_cell(v.get('executed_metrics'), 'duration', '{:.2f}')} s; max tracking error "
+                  f"{_cell(v, 'max_tracking_error', '{:.4f}')} rad. {v.get('note', '')}", '']
+    figures = [(e['name'], e['plot']) for e in entries if e.get('plot')]
+    if figures or meta.get('summary_plot'):
+        lines += ['## Figures', '']
+        if meta.get('summary_plot'):
+            lines += [f"![summary]({meta['summary_plot']})", '']
+        for name, path in figures:
+            lines += [f'### {name}', '', f'![{name}: joint velocity and acceleration]({path})', '']
+    if meta.get('frames'):
+        lines += ['## The cell', ''] + [f'![{pathlib.Path(f).stem}]({f})' for f in meta['frames']] + ['']
+    elif meta.get('frames_note'):
+        lines += ['## The cell', '', meta['frames_note'], '']
+    lines += ['## Where things are', '']
+    for label, key in (('demonstration bags', 'bags'), ('skill library', 'skills'),
+                       ('trajectories (planned and executed, .npz: t, q, qd)', 'trajectories'),
+                       ('node logs', 'logs')):
+        if meta.get(key):
+            lines.append(f'- {label}: `{meta[key]}`')
+    if meta.get('timings'):
+        lines += ['', 'Wall-clock time per phase [s]: '
+                  + ', '.join(f'{k} {v:.1f}' for k, v in meta['timings'].items()) + '.']
+    return '\n'.join(lines) + '\n'
+
+
+def write_summary_plot(out, entries):
+    """Bar charts of executed duration, peak |q̈| and RMS jerk per experiment -> PNG path (relative)."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    names = [e['name'] for e in entries]
+    figure, axes = plt.subplots(1, 3, figsize=(15, 4))
+    for ax, (key, title) in zip(axes, (('duration', 'duration [s]'), ('peak_acceleration', 'peak |q̈| [rad/s²]'),
+                                       ('rms_jerk', 'RMS ‖jerk‖ [rad/s³]'))):
+        values = []
+        for e in entries:
+            v = (e.get('executed_metrics') or {}).get(key)
+            values.append(max(v) if isinstance(v, list) and v else (v if v is not None else 0.0))
+        ax.bar(range(len(names)), values, color='tab:blue')
+        ax.set_xticks(range(len(names)), names, rotation=45, ha='right')
+        ax.set_title(title)
+        ax.grid(axis='y', alpha=0.3)
+    figure.suptitle('Executed runs of the reference task')
+    figure.tight_layout()
+    path = pathlib.Path(out) / 'plots' / 'summary.png'
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return str(path.relative_to(out))
+
+
+def write_report(out):
+    """Write ``out/index.md`` from ``out/results.json``; return the page's path."""
+    out = pathlib.Path(out)
+    results = load_results(out)
+    path = out / PAGE
+    atomic_write_text(path, render_page(results))
+    return path

@@ -1,0 +1,20 @@
+"""The positioning move: exact ends, rest to rest, inside the scaled limits."""
+import numpy as np
+
+from skillblend_bringup.motion import minimum_jerk_move
+from skillblend_driver import ur5e
+
+
+def test_move_reaches_goal_at_rest_within_limits():
+    q0 = ur5e.HOME
+    q1 = ur5e.HOME + np.array([1.0, -0.4, 0.3, 0.2, -0.1, 2.0])
+    t, q, qd, qdd = minimum_jerk_move(q0, q1, velocity_scale=0.3, acceleration_scale=0.3)
+    np.testing.assert_allclose(q[0], q0)
+    np.testing.assert_allclose(q[-1], q1, atol=1e-12)
+    np.testing.assert_allclose(qd[[0, -1]], 0.0, atol=1e-12)
+    assert np.all(np.abs(qd) <= 0.3 * ur5e.VELOCITY_LIMITS + 1e-9)
+    assert np.all(np.abs(qdd) <= 0.3 * ur5e.ACCELERATION_LIMITS + 1e-9)
+    # the limiting joint (wrist 3, 2 rad) actually reaches its velocity bound: the timing is tight
+    assert np.abs(qd[:, 5]).max() > 0.99 * 0.3 * ur5e.VELOCITY_LIMITS[5]
+    # qd is the derivative of q
+    np.testing.assert_allclose(np.gradient(q, t, axis=0)[5:-5], qd[5:-5], atol=1e-3)

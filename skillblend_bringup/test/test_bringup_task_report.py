@@ -1,0 +1,103 @@
+"""Task files, the experiment matrix, results.json and the report page."""
+import json
+
+import numpy as np
+import pytest
+
+from skillblend_bringup import report
+from skillblend_bringup.cli import load_trajectory, parse_step, save_trajectory
+from skillblend_bringup.task import EXPERIMENTS, Options, Step, load_task, reference_steps
+from skillblend_driver import ur5e
+
+
+def test_task_file_round_trip(tmp_path):
+    path = tmp_path / 'task.yaml'
+    path.write_text('start: home\nend: [0, -1.5, 1.5, -1.5, -1.5, -1.5]\n'
+                    'options: {parabolic_blend: true, velocity_scale: 0.4}\n'
+                    'steps:\n  - {skill: up_b, method: gmr, gripper: close, dwell: 0.5}\n  - down_b\n')
+    task = load_task(path)
+    np.testing.assert_allclose(task.start, ur5e.HOME)
+    np.testing.assert_allclose(task.end, [0, -1.5, 1.5, -1.5, -1.5, -1.5])
+    assert [s.skill for s in task.steps] == ['up_b', 'down_b']
+    assert task.steps[0].method == 'gmr' and task.steps[0].gripper == 'close' and task.steps[1].method == 'dmp'
+    assert task.options.parabolic_blend and task.options.velocity_scale == 0.4
+
+
+@pytest.mark.parametrize('text, match', [
+    ('steps: []\n', 'non-empty'),
+    ('steps:\n  - {skill: a, method: spline}\n', 'method must be'),
+    ('steps:\n  - {skill: a, gripper: squeeze}\n', 'gripper must be'),
+    ('start: [1, 2]\nsteps: [a]\n', 'finite joint positions'),
+    ('start: nowhere\nsteps: [a]\n', 'unknown configuration'),
+    ('options: {velocity_scale: 2}\nsteps: [a]\n', 'velocity_scale'),
+])
+def test_bad_task_files_are_refused_with_a_reason(tmp_path, text, match):
+    path = tmp_path / 'bad.yaml'
+    path.write_text(text)
+    with pytest.raises(ValueError, match=match):
+        load_task(path)
+
+
+def test_reference_task_and_matrix():
+    steps = reference_steps('gmr', 'dmp')
+    assert [s.skill for s in steps] == ['up_b', 'down_b', 'insert_a', 'extract_a', 'up_b', 'down_b']
+    assert [s.method for s in steps] == ['gmr', 'gmr', 'dmp', 'dmp', 'gmr', 'gmr']
+    assert steps[0].gripper == 'close' and steps[4].gripper == 'open' and steps[0].dwell > 0
+    assert set(EXPERIMENTS) == {'no_blend', 'blend', 'dmp_only', 'gmr_only', 'dmp_qp', 'gmr_qp', 'dmp_b_gmr_a',
+                                'gmr_b_dmp_a', 'full'}
+    full = EXPERIMENTS['full'][2]
+    assert full.parabolic_blend and full.gmr_tolerance and full.qp_transition and full.time_parameterize
+    assert EXPERIMENTS['no_blend'][2] == Options()
+
+
+def test_parse_step():
+    s = parse_step('up_b:gmr:close')
+    assert (s.skill, s.method, s.gripper) == ('up_b', 'gmr', 'close') and s.dwell > 0
+    assert parse_step('down_b') == Step(skill='down_b')
+    with pytest.raises(ValueError):
+        parse_step('a:b:c:d')
+
+
+def test_trajectory_file_round_trip_and_validation(tmp_path):
+    t = np.linspace(0, 1, 11)
+    q = np.tile(ur5e.HOME, (11, 1))
+    save_trajectory(tmp_path / 'x.npz', t, q)
+    t2, q2, qd2 = load_trajectory(tmp_path / 'x.npz')
+    np.testing.assert_array_equal(t2, t)
+    np.testing.assert_array_equal(q2, q)
+    assert qd2 is None
+    np.savez(tmp_path / 'bad.npz', t=t, q=q[:, :3])
+    with pytest.raises(ValueError, match='q'):
+        load_trajectory(tmp_path / 'bad.npz')
+    np.savez(tmp_path / 'obj.npz', t=np.array([object()], dtype=object), q=q)
+    with pytest.raises(ValueError):  # object arrays need pickle: refused
+        load_trajectory(tmp_path / 'obj.npz')
+
+
+def _entry(name, duration, peak_acc):
+    metrics = {'duration': duration, 'peak_velocity': [0.1, 0.2], 'peak_acceleration': [0.5, peak_acc],
+               'peak_jerk': [1.0], 'rms_acceleration': 0.3, 'rms_jerk': 2.0, 'max_velocity_jump': 0.001,
+               'n_points': 100}
+    return {'name': name, 'method_b': 'dmp', 'method_a': 'gmr', 'options': {'parabolic_blend': True},
+            'description': 'd', 'metrics': metrics, 'unblended_metrics': metrics, 'executed_metrics': metrics,
+            'max_tracking_error': 0.0042, 'task_success': True}
+
+
+def test_report_has_a_row_with_numbers_for_every_experiment(tmp_path):
+    results = {'meta': {'bags': 'data/demos'},
+               'experiments': [_entry('no_blend', 31.25, 2.5), _entry('full', 24.5, float('nan'))]}
+    report.write_results(tmp_path, results)
+    stored = json.loads((tmp_path / 'results.json').read_text())
+    assert stored['experiments'][1]['metrics']['peak_acceleration'][1] is None  # NaN -> null, valid JSON
+    page = report.write_report(tmp_path).read_text()
+    rows = [line for line in page.splitlines() if line.startswith('| no_blend') or line.startswith('| full')]
+    assert len(rows) == 4  # executed + planned tables
+    assert '31.25' in page and '2.500' in page and '0.0042' in page and 'data/demos' in page
+
+
+def test_report_refuses_a_missing_or_malformed_results_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match='skillblend demo'):
+        report.write_report(tmp_path)
+    (tmp_path / 'results.json').write_text('[1, 2]')
+    with pytest.raises(ValueError, match='experiments'):
+        report.write_report(tmp_path)
