@@ -1,0 +1,66 @@
+"""Interpolation and streaming against closed forms."""
+import numpy as np
+
+from skillblend_driver.interpolation import JointInterpolator
+from skillblend_driver.trajectory_check import CheckedTrajectory
+from skillblend_driver.trajectory_streamer import TrajectoryStreamer
+
+
+def test_cubic_hermite_reproduces_a_cubic_exactly():
+    # q(t) = t^3 - 2 t is a cubic: Hermite interpolation through samples of q, q' is exact.
+    t = np.array([0.0, 0.7, 1.5, 2.0])
+    f = lambda x: x ** 3 - 2 * x  # noqa: E731
+    df = lambda x: 3 * x ** 2 - 2  # noqa: E731
+    q = np.repeat(f(t)[:, None], 6, 1)
+    qd = np.repeat(df(t)[:, None], 6, 1)
+    interp = JointInterpolator(t, q, qd)
+    assert interp.method == 'cubic'
+    x = np.linspace(0, 2, 37)
+    pos, vel = interp(x)
+    np.testing.assert_allclose(pos[:, 3], f(x), atol=1e-12)
+    np.testing.assert_allclose(vel[:, 3], df(x), atol=1e-12)
+
+
+def test_quintic_reproduces_a_quintic_exactly():
+    t = np.array([0.0, 1.0, 2.5])
+    f = lambda x: x ** 5 - x ** 3 + 0.5  # noqa: E731
+    df = lambda x: 5 * x ** 4 - 3 * x ** 2  # noqa: E731
+    ddf = lambda x: 20 * x ** 3 - 6 * x  # noqa: E731
+    rep = lambda a: np.repeat(a[:, None], 6, 1)  # noqa: E731
+    interp = JointInterpolator(t, rep(f(t)), rep(df(t)), rep(ddf(t)))
+    assert interp.method == 'quintic'
+    x = np.linspace(0, 2.5, 11)
+    np.testing.assert_allclose(interp(x)[0][:, 0], f(x), atol=1e-9)
+
+
+def test_linear_fallback_and_hold_at_ends():
+    t = np.array([0.0, 1.0])
+    q = np.array([np.zeros(6), np.ones(6)])
+    interp = JointInterpolator(t, q)
+    assert interp.method == 'linear'
+    np.testing.assert_allclose(interp(0.25)[0], 0.25)
+    np.testing.assert_allclose(interp(0.25)[1], 1.0)
+    pos, vel = interp(3.0)
+    np.testing.assert_allclose(pos, 1.0)
+    np.testing.assert_allclose(vel, 0.0)
+
+
+def test_late_first_point_starts_from_the_current_state():
+    interp = JointInterpolator(np.array([1.0]), np.ones((1, 6)), start_q=np.zeros(6))
+    np.testing.assert_allclose(interp(0.5)[0], 0.5)
+
+
+def test_streamer_steps_at_the_period_and_measures_tracking_error():
+    t = np.array([0.0, 0.1])
+    q = np.array([np.zeros(6), np.full(6, 0.1)])
+    streamer = TrajectoryStreamer(CheckedTrajectory(t=t, q=q), start_q=np.zeros(6), period=0.002)
+    setpoints = []
+    while not streamer.done:
+        streamer.measure(setpoints[-1] - 0.001 if setpoints else np.zeros(6))
+        setpoints.append(streamer.next_setpoint())
+    # 0.1 s at 2 ms: setpoints for t = 0.002 ... 0.1 and one more hold at the end.
+    assert len(setpoints) == 51
+    np.testing.assert_allclose(setpoints[0], 0.002, atol=1e-12)
+    np.testing.assert_allclose(setpoints[-1], 0.1)
+    assert streamer.progress == 1.0
+    np.testing.assert_allclose(streamer.max_tracking_error, 0.001, atol=1e-12)
