@@ -161,13 +161,17 @@ class SkillCommander(Node):
         index = {n: i for i, n in enumerate(self._joint_state.name)}
         return np.array([self._joint_state.position[index[n]] for n in ur5e.JOINT_NAMES])
 
+    def wait_for_driver(self, timeout=None):
+        """True once /driver/execute_trajectory is offered (within ``timeout`` [s])."""
+        return self._execute.wait_for_server(timeout_sec=timeout if timeout is not None else self.discovery_timeout)
+
     def execute(self, trajectory, timeout=None, feedback=None):
         """Execute a JointTrajectory through /driver/execute_trajectory; return the action result.
 
         ``timeout`` [s] defaults to the trajectory duration + 30 s. ``feedback`` is called with
         each feedback message.
         """
-        if not self._execute.wait_for_server(timeout_sec=self.discovery_timeout):
+        if not self.wait_for_driver():
             raise NodeNotRunningError('the driver node is not running (/driver/execute_trajectory not found): '
                                  'start it with `skillblend up` or `ros2 run skillblend_driver driver`')
         goal = ExecuteTrajectory.Goal(trajectory=trajectory)
