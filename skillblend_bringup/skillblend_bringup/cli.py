@@ -13,6 +13,8 @@ import numpy as np
 from skillblend_driver import ur5e
 
 DEFAULT_DATA_DIR = pathlib.Path('data')
+#: [s] how long a subcommand waits for the node it needs (the global --wait option)
+_discovery_timeout = 5.0
 
 
 def _data_layout(data_dir):
@@ -43,7 +45,7 @@ def _commander():
     from skillblend_bringup.commander_node import SkillCommander
 
     rclpy.init()
-    return SkillCommander()
+    return SkillCommander(discovery_timeout=_discovery_timeout)
 
 
 def _shutdown(commander):
@@ -249,6 +251,7 @@ def cmd_demo(args):
 
 def build_parser():
     parser = argparse.ArgumentParser(prog='skillblend', description=__doc__.splitlines()[0])
+    parser.add_argument('--wait', type=float, default=5.0, help='[s] how long to wait for a node (default 5)')
     sub = parser.add_subparsers(dest='command', required=True)
 
     p = sub.add_parser('up', help='start the nodes (sim backend by default) until Ctrl-C')
@@ -321,7 +324,9 @@ def build_parser():
 
 
 def main(argv=None):
+    global _discovery_timeout
     args = build_parser().parse_args(argv)
+    _discovery_timeout = args.wait
     try:
         return args.func(args) or 0
     except KeyboardInterrupt:

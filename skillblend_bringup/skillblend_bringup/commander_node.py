@@ -60,7 +60,7 @@ class SkillCommander(Node):
     def __init__(self, node_name='skillblend_commander', discovery_timeout=5.0):
         super().__init__(node_name)
         self.discovery_timeout = discovery_timeout
-        self._clients = {}
+        self._service_clients = {}
         self._execute = ActionClient(self, ExecuteTrajectory, '/driver/execute_trajectory')
         self._joint_state = None
         self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos_profile_sensor_data)
@@ -70,10 +70,10 @@ class SkillCommander(Node):
         self._joint_state = msg
 
     def _client(self, name):
-        if name not in self._clients:
+        if name not in self._service_clients:
             srv_type = INTERFACES[name][0]
-            self._clients[name] = self.create_client(srv_type, name)
-        return self._clients[name]
+            self._service_clients[name] = self.create_client(srv_type, name)
+        return self._service_clients[name]
 
     def _not_running(self, name):
         _, node, how = INTERFACES.get(name, (None, name.strip('/').split('/')[0], ''))
