@@ -1,0 +1,366 @@
+"""The real UR5e through ur_rtde (``rtde_control`` / ``rtde_receive``).
+
+Connection with a timeout: ur_rtde's constructors block forever on a server that accepts and
+never answers, and they hold the GIL while they do (pybind11 ``py::init`` without
+``gil_scoped_release``), so a watching thread alone cannot rescue the process. Before
+constructing, the RTDE handshake (port 30004) and, for the control interface, the dashboard
+banner (port 29999) are probed with plain sockets and ``connect_timeout``; the constructors
+then run in a daemon worker thread with the same timeout. Only the configured ``robot_ip`` is
+ever contacted.
+
+UR poses come as ``[x, y, z, rx, ry, rz]`` (rotation vector [rad]); they become quaternions
+(x, y, z, w) here and nowhere else.
+"""
+import ipaddress
+import re
+import socket
+import struct
+import threading
+import time
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from skillblend_driver.robot_interface import RobotBackend, RobotState
+
+RTDE_PORT = 30004
+DASHBOARD_PORT = 29999
+#: RTDE_REQUEST_PROTOCOL_VERSION ('V') with protocol version 2.
+_RTDE_VERSION_REQUEST = struct.pack('>HBH', 5, ord('V'), 2)
+#: UR safety modes in which motion commands are allowed: NORMAL, REDUCED.
+_SAFE_MODES = (1, 2)
+_HOSTNAME = re.compile(r'^(?=.{1,253}$)([A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}'
+                       r'[A-Za-z0-9])?)*$')
+
+
+def validate_robot_ip(robot_ip):
+    """Return ``robot_ip`` if it is an IP address or a hostname; raise ValueError otherwise."""
+    if not isinstance(robot_ip, str) or not robot_ip.strip():
+        raise ValueError(f'robot_ip must be a non-empty IP address or hostname string, got {robot_ip!r}')
+    robot_ip = robot_ip.strip()
+    try:
+        ipaddress.ip_address(robot_ip)
+        return robot_ip
+    except ValueError:
+        pass
+    if not _HOSTNAME.match(robot_ip):
+        raise ValueError(f'robot_ip {robot_ip!r} is neither an IP address nor a hostname '
+                         '(no ports, schemes or paths)')
+    return robot_ip
+
+
+def _recv_exactly(sock, n):
+    data = b''
+    while len(data) < n:
+        chunk = sock.recv(n - len(data))
+        if not chunk:
+            raise ConnectionError('connection closed during the handshake')
+        data += chunk
+    return data
+
+
+def probe_rtde(host, timeout, port=RTDE_PORT):
+    """Check that an RTDE server answers the protocol-version request within ``timeout`` [s].
+
+    Raises
+    ------
+    ConnectionError
+        Nothing listening, no answer in time, or an answer that is not RTDE.
+    """
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            sock.settimeout(timeout)
+            sock.sendall(_RTDE_VERSION_REQUEST)
+            size, kind = struct.unpack('>HB', _recv_exactly(sock, 3))
+            _recv_exactly(sock, max(0, size - 3))
+    except TimeoutError as exc:
+        raise ConnectionError(f'UR controller at {host}:{port} accepted but did not answer the RTDE handshake '
+                              f'within {timeout} s') from exc
+    except OSError as exc:
+        raise ConnectionError(f'cannot reach the UR controller RTDE interface at {host}:{port}: {exc}') from exc
+    if kind != ord('V'):
+        raise ConnectionError(f'{host}:{port} answered the RTDE handshake with package type {kind}, not an RTDE server')
+
+
+def probe_dashboard(host, timeout, port=DASHBOARD_PORT):
+    """Check that the dashboard server sends its banner line within ``timeout`` [s]."""
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            sock.settimeout(timeout)
+            banner = sock.recv(256)
+    except TimeoutError as exc:
+        raise ConnectionError(f'UR dashboard server at {host}:{port} sent no banner within {timeout} s') from exc
+    except OSError as exc:
+        raise ConnectionError(f'cannot reach the UR dashboard server at {host}:{port}: {exc}') from exc
+    if not banner:
+        raise ConnectionError(f'UR dashboard server at {host}:{port} closed the connection at once')
+
+
+def construct_with_timeout(factory, timeout, what):
+    """Run ``factory()`` in a daemon thread; its result, or ConnectionError after ``timeout`` [s].
+
+    ur_rtde raises RuntimeError when nothing answers: that becomes a ConnectionError too.
+    """
+    outcome = {}
+
+    def work():
+        try:
+            outcome['value'] = factory()
+        except BaseException as exc:  # reported to the caller below
+            outcome['error'] = exc
+
+    thread = threading.Thread(target=work, name=f'connect {what}', daemon=True)
+    thread.start()
+    thread.join(timeout)
+    if thread.is_alive():
+        raise ConnectionError(f'{what} did not connect within connect_timeout = {timeout} s')
+    if 'error' in outcome:
+        raise ConnectionError(f'{what} failed to connect: {outcome["error"]}') from outcome['error']
+    return outcome['value']
+
+
+def _default_control_factory(hostname, frequency):
+    import rtde_control
+
+    return rtde_control.RTDEControlInterface(hostname, frequency)
+
+
+def _default_receive_factory(hostname, frequency):
+    import rtde_receive
+
+    return rtde_receive.RTDEReceiveInterface(hostname, frequency)
+
+
+class RtdeBackend(RobotBackend):
+    """UR e-Series arm over ur_rtde at 500 Hz.
+
+    Parameters
+    ----------
+    robot_ip : str
+        The controller's address; the only address ever contacted.
+    lookahead_time : float
+        servoJ lookahead [s], 0.03 ... 0.2.
+    gain : float
+        servoJ proportional gain, 100 ... 2000.
+    connect_timeout : float
+        [s] for the probes and each constructor.
+    frequency : float
+        RTDE update frequency [Hz] (500 on e-Series); the control period is its inverse.
+    payload_mass : float or None
+        [kg]; set with setPayload on connect when given.
+    payload_cog : sequence of 3 floats
+        Payload centre of gravity from the tool flange [m].
+    watchdog_frequency : float
+        Minimum kick frequency [Hz] of the robot-side watchdog (setWatchdog); 0 disables it.
+    stop_deceleration : float
+        servoStop / speedStop deceleration [m/s^2].
+    gripper : RobotiqGripper or None
+        Connected and activated on connect when given.
+    control_factory, receive_factory : callable(hostname, frequency), optional
+        Build the ur_rtde interfaces (defaults: the real ``RTDEControlInterface`` /
+        ``RTDEReceiveInterface``); a test double at the ur_rtde boundary goes here.
+    probe : bool
+        Probe the RTDE and dashboard ports before constructing (see the module docstring).
+    """
+
+    def __init__(self, *, robot_ip, lookahead_time=0.1, gain=300.0, connect_timeout=2.0, frequency=500.0,
+                 payload_mass=None, payload_cog=(0.0, 0.0, 0.0), watchdog_frequency=10.0, stop_deceleration=2.0,
+                 gripper=None, control_factory=None, receive_factory=None, probe=True):
+        self.robot_ip = validate_robot_ip(robot_ip)
+        if not 0.03 <= lookahead_time <= 0.2:
+            raise ValueError(f'rtde.lookahead_time must be in [0.03, 0.2] s, got {lookahead_time}')
+        if not 100 <= gain <= 2000:
+            raise ValueError(f'rtde.gain must be in [100, 2000], got {gain}')
+        if not connect_timeout > 0:
+            raise ValueError(f'rtde.connect_timeout must be > 0 s, got {connect_timeout}')
+        if not frequency > 0:
+            raise ValueError(f'rtde frequency must be > 0 Hz, got {frequency}')
+        self.lookahead_time, self.gain = float(lookahead_time), float(gain)
+        self.connect_timeout = float(connect_timeout)
+        self.frequency = float(frequency)
+        self.period = 1.0 / self.frequency
+        self.payload_mass = payload_mass
+        self.payload_cog = [float(v) for v in payload_cog]
+        self.watchdog_frequency = float(watchdog_frequency)
+        self.stop_deceleration = float(stop_deceleration)
+        self.gripper = gripper
+        self._control_factory = control_factory or _default_control_factory
+        self._receive_factory = receive_factory or _default_receive_factory
+        self._probe = probe
+        self.control = None
+        self.receive = None
+        self._mode = None  # 'servo', 'speed' or None
+        self._t_start = None
+        self._fault = 'not connected'
+        self._connected = False
+        self._last_state = None
+
+    # -- connection ---------------------------------------------------------------------------
+    def connect(self):
+        host, timeout = self.robot_ip, self.connect_timeout
+        if self._probe:
+            probe_rtde(host, timeout)
+            probe_dashboard(host, timeout)
+        self.receive = construct_with_timeout(lambda: self._receive_factory(host, self.frequency), timeout,
+                                              f'RTDE receive interface at {host}')
+        self.control = construct_with_timeout(lambda: self._control_factory(host, self.frequency), timeout,
+                                              f'RTDE control interface at {host}')
+        if self.watchdog_frequency > 0:
+            self.control.setWatchdog(self.watchdog_frequency)
+        if self.payload_mass is not None:
+            self.control.setPayload(float(self.payload_mass), self.payload_cog)
+        if self.gripper is not None:
+            self.gripper.connect()
+            self.gripper.activate()
+        self._mode, self._t_start, self._fault, self._connected = None, None, None, True
+
+    def reconnect(self):
+        """Reconnect both interfaces after a connection loss; True on success."""
+        if self.control is None or self.receive is None:
+            try:
+                self.connect()
+                return True
+            except ConnectionError:
+                return False
+        try:
+            if self._probe:
+                probe_rtde(self.robot_ip, self.connect_timeout)
+            ok = construct_with_timeout(lambda: self.receive.reconnect() and self.control.reconnect(),
+                                        self.connect_timeout, f'RTDE reconnect to {self.robot_ip}')
+        except ConnectionError:
+            return False
+        if ok and self.watchdog_frequency > 0:
+            self.control.setWatchdog(self.watchdog_frequency)
+        self._mode, self._t_start = None, None
+        return bool(ok)
+
+    def disconnect(self):
+        if self.control is not None:
+            try:
+                if self.control.isConnected():
+                    self.stop()
+                    self.control.stopScript()
+                self.control.disconnect()
+            except RuntimeError:
+                pass
+            self.control = None
+        if self.receive is not None:
+            try:
+                self.receive.disconnect()
+            except RuntimeError:
+                pass
+            self.receive = None
+        if self.gripper is not None:
+            self.gripper.disconnect()
+        self._fault, self._connected = 'not connected', False
+
+    # -- state --------------------------------------------------------------------------------
+    def read_state(self):
+        """The latest state; ``connected``/``protective_stop`` report faults, which block commands."""
+        connected = (self.control is not None and self.receive is not None
+                     and self.receive.isConnected() and self.control.isConnected())
+        self._connected = connected
+        if not connected:
+            self._fault = f'connection to the UR controller at {self.robot_ip} lost'
+            self._mode = None
+            last = self._last_state
+            if last is None:  # nothing received yet
+                zeros = np.zeros(6)
+                return RobotState(time=0.0, q=zeros, qd=zeros.copy(), tcp_position=np.zeros(3),
+                                  tcp_quaternion=np.array([0.0, 0.0, 0.0, 1.0]), wrench=zeros.copy(),
+                                  connected=False)
+            return RobotState(time=last.time, q=last.q, qd=np.zeros(6), tcp_position=last.tcp_position,
+                              tcp_quaternion=last.tcp_quaternion, wrench=last.wrench, gripper=last.gripper,
+                              protective_stop=last.protective_stop, connected=False)
+        pose = np.asarray(self.receive.getActualTCPPose(), dtype=float)
+        safety_mode = int(self.receive.getSafetyMode())
+        stopped = bool(self.receive.isProtectiveStopped() or self.receive.isEmergencyStopped()
+                       or safety_mode not in _SAFE_MODES)
+        # Commands resume only once connected and the stop has been cleared (on the pendant).
+        self._fault = (f'the UR controller is in protective/emergency stop (safety mode {safety_mode})'
+                       if stopped else None)
+        if stopped:
+            self._mode = None
+        state = RobotState(
+            time=float(self.receive.getTimestamp()),
+            q=np.asarray(self.receive.getActualQ(), dtype=float),
+            qd=np.asarray(self.receive.getActualQd(), dtype=float),
+            tcp_position=pose[:3],
+            tcp_quaternion=Rotation.from_rotvec(pose[3:]).as_quat(),
+            wrench=np.asarray(self.receive.getActualTCPForce(), dtype=float),
+            gripper=self._last_state.gripper if self._last_state is not None else 1.0,
+            protective_stop=stopped,
+            connected=True,
+        )
+        self._last_state = state
+        return state
+
+    @property
+    def fault(self):
+        """Why commands are blocked now, or None."""
+        return self._fault
+
+    def _require_ok(self, command):
+        if self._fault is not None:
+            raise RuntimeError(f'{command} not sent: {self._fault}')
+
+    # -- commands -----------------------------------------------------------------------------
+    def servo_j(self, q):
+        self._require_ok('servoJ')
+        if self._mode == 'speed':
+            self.control.speedStop(self.stop_deceleration)
+        self._mode = 'servo'
+        # speed and acceleration are unused by servoJ in this ur_rtde version (its docstring).
+        self.control.servoJ([float(v) for v in q], 0.5, 0.5, self.period, self.lookahead_time, self.gain)
+
+    def speed_l(self, twist, acceleration):
+        self._require_ok('speedL')
+        if self._mode == 'servo':
+            self.control.servoStop(self.stop_deceleration)
+        self._mode = 'speed'
+        self.control.speedL([float(v) for v in twist], float(acceleration), 0.0)
+
+    def hold(self):
+        # Leave servo/speed mode once; the controller then holds its position.
+        if self._mode is not None and self._fault is None:
+            self.stop()
+
+    def stop(self):
+        if self.control is None or self._fault is not None:
+            self._mode = None
+            return
+        if self._mode == 'speed':
+            self.control.speedStop(self.stop_deceleration)
+        else:
+            self.control.servoStop(self.stop_deceleration)
+        self._mode = None
+
+    def wait_period(self):
+        if not self._connected:
+            time.sleep(self.period)
+            self._t_start = None
+            return
+        if self.watchdog_frequency > 0:
+            self.control.kickWatchdog()
+        if self._t_start is None:
+            self._t_start = self.control.initPeriod()
+        self.control.waitPeriod(self._t_start)
+        self._t_start = self.control.initPeriod()
+
+    # -- extras -------------------------------------------------------------------------------
+    def zero_ft_sensor(self):
+        self._require_ok('zeroFtSensor')
+        self.control.zeroFtSensor()
+
+    def set_payload(self, mass, cog=(0.0, 0.0, 0.0)):
+        """Payload [kg] and its centre of gravity from the flange [m]."""
+        self._require_ok('setPayload')
+        self.payload_mass, self.payload_cog = float(mass), [float(v) for v in cog]
+        self.control.setPayload(self.payload_mass, self.payload_cog)
+
+    def set_gripper(self, position):
+        if self.gripper is None:
+            raise RuntimeError('no Robotiq gripper configured (rtde.gripper.enabled is false)')
+        self.gripper.move(position)
+        if self._last_state is not None:
+            self._last_state.gripper = float(position)

@@ -1,0 +1,364 @@
+"""RtdeBackend against a test double at the ur_rtde boundary, and the real connection failures.
+
+The double has the method names and signatures of ``rtde_control.RTDEControlInterface`` and
+``rtde_receive.RTDEReceiveInterface`` (checked against the installed ur_rtde below). The
+connection-failure tests use the real ur_rtde constructor and real sockets, loopback only.
+"""
+import inspect
+import random
+import re
+import socket
+import struct
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from skillblend_driver import ur5e
+from skillblend_driver.rtde_backend import RTDE_PORT, RtdeBackend, construct_with_timeout, probe_rtde, validate_robot_ip
+
+
+class FakeControl:
+    """Records every call; same names and signatures as RTDEControlInterface."""
+
+    def __init__(self, hostname, frequency=-1.0, flags=1, ur_cap_port=50002, rt_priority=0):
+        self.hostname, self.frequency = hostname, frequency
+        self.calls = []
+        self.connected = True
+
+    def _record(self, name, *args):
+        self.calls.append((name, args))
+        return True
+
+    def servoJ(self, q, speed, acceleration, time, lookahead_time, gain):  # noqa: N802 (the ur_rtde names)
+        return self._record('servoJ', list(q), speed, acceleration, time, lookahead_time, gain)
+
+    def speedL(self, xd, acceleration=0.25, time=0.0):  # noqa: N802 (the ur_rtde names)
+        return self._record('speedL', list(xd), acceleration, time)
+
+    def servoStop(self, a=10.0):  # noqa: N802 (the ur_rtde names)
+        return self._record('servoStop', a)
+
+    def speedStop(self, a=10.0):  # noqa: N802 (the ur_rtde names)
+        return self._record('speedStop', a)
+
+    def initPeriod(self):  # noqa: N802 (the ur_rtde names)
+        self._record('initPeriod')
+        return time.monotonic()
+
+    def waitPeriod(self, t_cycle_start):  # noqa: N802 (the ur_rtde names)
+        self._record('waitPeriod', t_cycle_start)
+
+    def zeroFtSensor(self):  # noqa: N802 (the ur_rtde names)
+        return self._record('zeroFtSensor')
+
+    def setWatchdog(self, min_frequency=10.0):  # noqa: N802 (the ur_rtde names)
+        return self._record('setWatchdog', min_frequency)
+
+    def kickWatchdog(self):  # noqa: N802 (the ur_rtde names)
+        return self._record('kickWatchdog')
+
+    def setPayload(self, mass, cog):  # noqa: N802 (the ur_rtde names)
+        return self._record('setPayload', mass, list(cog))
+
+    def isConnected(self):  # noqa: N802 (the ur_rtde names)
+        return self.connected
+
+    def reconnect(self):
+        self.connected = True
+        return self._record('reconnect')
+
+    def disconnect(self):
+        self.connected = False
+        self._record('disconnect')
+
+    def stopScript(self):  # noqa: N802 (the ur_rtde names)
+        self._record('stopScript')
+
+    def names(self):
+        return [c[0] for c in self.calls]
+
+
+class FakeReceive:
+    """A still robot at HOME; same names and signatures as RTDEReceiveInterface."""
+
+    def __init__(self, hostname, frequency=-1.0, variables=(), verbose=False, use_upper_range_registers=False,
+                 rt_priority=0):
+        self.hostname = hostname
+        self.q = ur5e.HOME.tolist()
+        self.tcp_pose = [0.1, -0.2, 0.3, 0.0, 0.0, np.pi / 2]
+        self.force = [1.0, 2.0, 3.0, 0.1, 0.2, 0.3]
+        self.protective = False
+        self.safety_mode = 1
+        self.connected = True
+
+    def getActualQ(self):  # noqa: N802 (the ur_rtde names)
+        return list(self.q)
+
+    def getActualQd(self):  # noqa: N802 (the ur_rtde names)
+        return [0.0] * 6
+
+    def getActualTCPPose(self):  # noqa: N802 (the ur_rtde names)
+        return list(self.tcp_pose)
+
+    def getActualTCPForce(self):  # noqa: N802 (the ur_rtde names)
+        return list(self.force)
+
+    def isProtectiveStopped(self):  # noqa: N802 (the ur_rtde names)
+        return self.protective
+
+    def isEmergencyStopped(self):  # noqa: N802 (the ur_rtde names)
+        return False
+
+    def getSafetyMode(self):  # noqa: N802 (the ur_rtde names)
+        return self.safety_mode
+
+    def getTimestamp(self):  # noqa: N802 (the ur_rtde names)
+        return 12.5
+
+    def isConnected(self):  # noqa: N802 (the ur_rtde names)
+        return self.connected
+
+    def reconnect(self):
+        self.connected = True
+        return True
+
+    def disconnect(self):
+        self.connected = False
+
+
+def _real_arity(cls, name):
+    """Number of parameters (without self) in the pybind11 signature line of the real method."""
+    doc = getattr(cls, name).__doc__.splitlines()[0]
+    inner = doc[doc.index('(') + 1:doc.rindex(')')]
+    return len([p for p in re.split(r',\s*(?![^\[]*\])', inner) if p.strip()]) - 1
+
+
+@pytest.mark.parametrize('fake, module, cls', [(FakeControl, 'rtde_control', 'RTDEControlInterface'),
+                                               (FakeReceive, 'rtde_receive', 'RTDEReceiveInterface')])
+def test_double_matches_the_real_ur_rtde_api(fake, module, cls):
+    real = getattr(pytest.importorskip(module), cls)
+    for name, method in inspect.getmembers(fake, inspect.isfunction):
+        if name.startswith('_') or name == 'names':
+            continue
+        assert hasattr(real, name), f'{cls} has no {name}'
+        assert len(inspect.signature(method).parameters) - 1 == _real_arity(real, name), name
+
+
+def make_backend(**kwargs):
+    made = {}
+
+    def control(host, frequency):
+        made['control'] = FakeControl(host, frequency)
+        return made['control']
+
+    def receive(host, frequency):
+        made['receive'] = FakeReceive(host, frequency)
+        return made['receive']
+
+    backend = RtdeBackend(robot_ip='127.0.0.1', control_factory=control, receive_factory=receive, probe=False,
+                          **kwargs)
+    backend.connect()
+    return backend, made['control'], made['receive']
+
+
+def test_servo_j_uses_configured_lookahead_gain_and_period():
+    backend, control, _ = make_backend(lookahead_time=0.05, gain=800.0)
+    q = ur5e.HOME + 0.01
+    backend.servo_j(q)
+    name, (sent, _speed, _acc, period, lookahead, gain) = control.calls[-1]
+    assert name == 'servoJ'
+    np.testing.assert_allclose(sent, q)
+    assert (period, lookahead, gain) == (0.002, 0.05, 800.0)
+
+
+def test_connect_sets_watchdog_and_payload_and_only_contacts_robot_ip():
+    backend, control, receive = make_backend(payload_mass=1.2, payload_cog=(0, 0, 0.05), watchdog_frequency=20.0)
+    assert control.calls[:2] == [('setWatchdog', (20.0,)), ('setPayload', (1.2, [0.0, 0.0, 0.05]))]
+    assert control.hostname == receive.hostname == '127.0.0.1'
+    assert control.frequency == 500.0
+
+
+def test_wait_period_kicks_watchdog_and_paces_with_init_wait_period():
+    backend, control, _ = make_backend()
+    backend.read_state()
+    for _ in range(3):
+        backend.wait_period()
+    names = control.names()
+    assert names.count('kickWatchdog') == 3
+    assert names.count('waitPeriod') == 3
+    # Each waitPeriod gets the t_start of the cycle's initPeriod.
+    assert names[-3:] == ['kickWatchdog', 'waitPeriod', 'initPeriod']
+
+
+def test_tcp_pose_rotation_vector_becomes_quaternion_xyzw():
+    backend, _, receive = make_backend()
+    receive.tcp_pose = [0.1, -0.2, 0.3, 0.0, 0.0, np.pi / 2]
+    state = backend.read_state()
+    np.testing.assert_allclose(state.tcp_position, [0.1, -0.2, 0.3])
+    np.testing.assert_allclose(state.tcp_quaternion, [0, 0, np.sqrt(0.5), np.sqrt(0.5)], atol=1e-12)
+    # An axis-angle of 2 rad about (1, 1, 0)/sqrt(2): q = (sin 1 / sqrt 2, sin 1 / sqrt 2, 0, cos 1).
+    receive.tcp_pose = [0, 0, 0, np.sqrt(2), np.sqrt(2), 0.0]
+    np.testing.assert_allclose(backend.read_state().tcp_quaternion,
+                               [np.sin(1) / np.sqrt(2), np.sin(1) / np.sqrt(2), 0, np.cos(1)], atol=1e-12)
+    np.testing.assert_allclose(backend.read_state().wrench, receive.force)
+    assert backend.read_state().time == 12.5
+
+
+def test_protective_stop_blocks_commands_until_cleared():
+    backend, control, receive = make_backend()
+    backend.servo_j(ur5e.HOME)
+    receive.protective = True
+    receive.safety_mode = 3
+    state = backend.read_state()
+    assert state.protective_stop
+    n = len(control.calls)
+    with pytest.raises(RuntimeError, match='protective'):
+        backend.servo_j(ur5e.HOME)
+    with pytest.raises(RuntimeError, match='protective'):
+        backend.speed_l(np.zeros(6), 0.5)
+    backend.stop()
+    backend.hold()
+    assert 'servoJ' not in control.names()[n:] and 'speedL' not in control.names()[n:]
+    receive.protective, receive.safety_mode = False, 1
+    assert not backend.read_state().protective_stop
+    backend.servo_j(ur5e.HOME)
+    assert control.names()[-1] == 'servoJ'
+
+
+def test_connection_loss_blocks_commands_until_reconnected():
+    backend, control, receive = make_backend()
+    backend.read_state()
+    control.connected = False
+    state = backend.read_state()
+    assert not state.connected
+    np.testing.assert_allclose(state.q, ur5e.HOME)  # the last known state
+    with pytest.raises(RuntimeError, match='lost'):
+        backend.servo_j(ur5e.HOME)
+    assert backend.reconnect()
+    assert backend.read_state().connected
+    backend.servo_j(ur5e.HOME)
+
+
+def test_mode_switch_stops_the_previous_mode():
+    backend, control, _ = make_backend()
+    backend.servo_j(ur5e.HOME)
+    backend.speed_l([0.01, 0, 0, 0, 0, 0], 0.5)
+    assert control.names()[-2:] == ['servoStop', 'speedL']
+    backend.stop()
+    assert control.names()[-1] == 'speedStop'
+    backend.zero_ft_sensor()
+    assert control.names()[-1] == 'zeroFtSensor'
+
+
+@pytest.mark.parametrize('kwargs, match', [({'lookahead_time': 0.01}, 'lookahead_time'),
+                                           ({'gain': 5000}, 'gain'),
+                                           ({'robot_ip': 'http://10.0.0.1:30004'}, 'neither'),
+                                           ({'robot_ip': ''}, 'non-empty')])
+def test_bad_parameters(kwargs, match):
+    args = {'robot_ip': '127.0.0.1', **kwargs}
+    with pytest.raises(ValueError, match=match):
+        RtdeBackend(**args)
+
+
+def test_validate_robot_ip_accepts_addresses_and_hostnames():
+    assert validate_robot_ip('192.168.1.10') == '192.168.1.10'
+    assert validate_robot_ip('ur5e.lab') == 'ur5e.lab'
+    assert validate_robot_ip('::1') == '::1'
+
+
+def _nothing_listens(host, port):
+    with socket.socket() as s:
+        s.settimeout(0.2)
+        return s.connect_ex((host, port)) != 0
+
+
+def test_real_ur_rtde_constructor_with_nothing_listening_gives_connection_error():
+    pytest.importorskip('rtde_control')
+    if not _nothing_listens('127.0.0.1', RTDE_PORT):
+        pytest.skip('something listens on 127.0.0.1:30004')
+    # Without the probe: the real constructor raises RuntimeError, which becomes ConnectionError.
+    backend = RtdeBackend(robot_ip='127.0.0.1', connect_timeout=2.0, probe=False)
+    t0 = time.monotonic()
+    with pytest.raises(ConnectionError, match='RTDE receive interface at 127.0.0.1 failed to connect'):
+        backend.connect()
+    assert time.monotonic() - t0 < 2.0
+    # With the probe (the default) it fails before ur_rtde is even constructed.
+    with pytest.raises(ConnectionError, match='cannot reach the UR controller RTDE interface at 127.0.0.1:30004'):
+        RtdeBackend(robot_ip='127.0.0.1', connect_timeout=2.0).connect()
+
+
+@pytest.fixture
+def silent_server():
+    """Accepts on 127.x.y.z:30004 and never answers (a random loopback address per run)."""
+    host = f'127.{random.randint(1, 254)}.{random.randint(1, 254)}.{random.randint(2, 254)}'
+    server = socket.socket()
+    server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    server.bind((host, RTDE_PORT))
+    server.listen(8)
+    accepted = []
+    stop = threading.Event()
+
+    def accept():
+        server.settimeout(0.1)
+        while not stop.is_set():
+            try:
+                accepted.append(server.accept()[0])
+            except TimeoutError:
+                continue
+
+    thread = threading.Thread(target=accept, daemon=True)
+    thread.start()
+    yield host, accepted
+    stop.set()
+    thread.join()
+    for c in accepted:
+        c.close()
+    server.close()
+
+
+def test_silent_server_times_out_with_connection_error(silent_server):
+    host, accepted = silent_server
+    backend = RtdeBackend(robot_ip=host, connect_timeout=0.5)
+    t0 = time.monotonic()
+    with pytest.raises(ConnectionError, match=f'{host}:30004 accepted but did not answer.*within 0.5 s'):
+        backend.connect()
+    elapsed = time.monotonic() - t0
+    assert 0.45 < elapsed < 1.5
+    assert accepted  # it really connected and waited
+
+
+def test_worker_thread_gives_up_and_does_not_hang_the_process(silent_server):
+    host, _ = silent_server
+
+    def blocking_connect():  # a constructor that waits forever on the silent server
+        s = socket.create_connection((host, RTDE_PORT))
+        s.recv(1)
+
+    t0 = time.monotonic()
+    with pytest.raises(ConnectionError, match='did not connect within connect_timeout = 0.3 s'):
+        construct_with_timeout(blocking_connect, 0.3, 'test interface')
+    assert time.monotonic() - t0 < 1.0
+    stuck = [t for t in threading.enumerate() if t.name == 'connect test interface']
+    assert stuck and all(t.daemon for t in stuck)  # left behind, but cannot keep the process alive
+
+
+def test_probe_accepts_an_rtde_answer():
+    server = socket.socket()
+    server.bind(('127.0.0.1', 0))
+    server.listen(1)
+    port = server.getsockname()[1]
+
+    def answer():
+        conn, _ = server.accept()
+        request = conn.recv(5)
+        assert struct.unpack('>HBH', request) == (5, ord('V'), 2)
+        conn.sendall(struct.pack('>HBB', 4, ord('V'), 1))
+        conn.close()
+
+    thread = threading.Thread(target=answer, daemon=True)
+    thread.start()
+    probe_rtde('127.0.0.1', 1.0, port=port)
+    thread.join(1.0)
+    server.close()
