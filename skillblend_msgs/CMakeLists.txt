@@ -19,6 +19,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/StartRecording.srv"
   "srv/StopRecording.srv"
   "srv/SetGripper.srv"
+  "srv/TeachDemo.srv"
   "action/ExecuteTrajectory.action"
   DEPENDENCIES builtin_interfaces std_msgs trajectory_msgs
 )

@@ -1,0 +1,209 @@
+"""Crash-safe rosbag2 recording of already-serialised (CDR) messages, written with ``rosbags``.
+
+A demonstration bag is a rosbag2 folder that is valid at every instant, even if the recording
+process is SIGKILLed: messages are buffered in memory and, every ``roll_period`` seconds, written
+as one finished storage file (``<bag>_<n>.mcap`` or ``.db3``, as rosbag2 names split files) by a
+``rosbags`` Writer; only then is ``metadata.yaml`` rewritten atomically (temp + rename) to list
+the finished files. A kill loses at most the last unfinished period. The metadata follows what
+``rosbags`` (and Jazzy's rosbag2) write: version 9, per-file entries, ``custom_data``.
+
+Messages are never re-serialised: the CDR bytes from the subscription go into the file as is.
+"""
+import os
+import pathlib
+import re
+import shutil
+import threading
+from io import StringIO
+
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+from ruamel.yaml import YAML
+
+#: Topics and types of a demonstration bag (the skillblend contract).
+DEMO_TOPICS = (
+    ('/joint_states', 'sensor_msgs/msg/JointState'),
+    ('/tcp_pose', 'geometry_msgs/msg/PoseStamped'),
+    ('/wrench', 'geometry_msgs/msg/WrenchStamped'),
+    ('/wrench_filtered', 'geometry_msgs/msg/WrenchStamped'),
+    ('/cmd_twist', 'geometry_msgs/msg/TwistStamped'),
+)
+
+STORAGES = {'mcap': (StoragePlugin.MCAP, '.mcap'), 'sqlite3': (StoragePlugin.SQLITE3, '.db3')}
+BAG_VERSION = 9
+_NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$')
+_PARTIAL = '.partial'
+
+
+def validate_name(kind, name):
+    """Raise ValueError unless ``name`` is one safe path component (letters, digits, ``_ . -``)."""
+    if not isinstance(name, str) or not _NAME.match(name) or '..' in name:
+        raise ValueError(f'{kind} {name!r} is not allowed: use 1-64 letters, digits, "_", "-" or "." '
+                         f'(not starting with "." and without "..", no "/")')
+    return name
+
+
+def demo_bag_path(data_dir, skill, demo_id):
+    """``<data_dir>/<skill>/<demo_id>``, checked to stay inside ``data_dir`` (symlinks resolved).
+
+    An empty ``demo_id`` picks the next free integer id (0, 1, 2, ...).
+
+    Raises
+    ------
+    ValueError
+        Bad names, an escape from ``data_dir`` or an existing demo (never overwritten).
+    """
+    root = pathlib.Path(data_dir).resolve()
+    validate_name('skill', skill)
+    skill_dir = root / skill
+    if not demo_id:
+        existing = {p.name for p in skill_dir.iterdir()} if skill_dir.is_dir() else set()
+        demo_id = str(next(i for i in range(len(existing) + 1) if str(i) not in existing))
+    validate_name('demo_id', demo_id)
+    path = skill_dir / demo_id
+    if not path.resolve().is_relative_to(root) or not skill_dir.resolve().is_relative_to(root):
+        raise ValueError(f'demo path {path} resolves outside the data directory {root}')
+    if path.exists() or path.is_symlink():
+        raise ValueError(f'demo {skill}/{demo_id} already exists at {path}: refusing to overwrite')
+    return path
+
+
+class RollingBagWriter:
+    """Write one rosbag2 bag as a series of finished storage files; see the module docstring.
+
+    Parameters
+    ----------
+    path : path-like
+        Bag folder; must not exist.
+    topics : sequence of (str, str)
+        Topic names and ROS 2 message types (e.g. ``sensor_msgs/msg/JointState``).
+    storage : str
+        ``mcap`` or ``sqlite3``.
+    custom_data : dict of str to str
+        Stored in the metadata's ``custom_data`` (and each file's embedded metadata).
+    """
+
+    def __init__(self, path, topics=DEMO_TOPICS, storage='mcap', custom_data=None):
+        if storage not in STORAGES:
+            raise ValueError(f'storage {storage!r} is not supported: use one of {sorted(STORAGES)}')
+        self.path = pathlib.Path(path)
+        self.topics = [(str(t), str(m)) for t, m in topics]
+        self.storage = storage
+        self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._msgdefs = {m: (typestore.generate_msgdef(m, ros_version=2)[0], typestore.hash_rihs01(m))
+                         for _, m in self.topics}
+        self._buffer = []
+        self._buffer_lock = threading.Lock()
+        self._write_lock = threading.Lock()
+        self.files = []  # dicts: path, starting_time, duration, message_count
+        self.counts = {t: 0 for t, _ in self.topics}
+        self.start_ns = None
+        self.end_ns = None
+        self.closed = False
+        self.path.mkdir(parents=False, exist_ok=False)
+        self._write_metadata()
+
+    def add(self, topic, timestamp_ns, data):
+        """Buffer one serialised message (bytes, CDR) received at ``timestamp_ns`` [ns]."""
+        if topic not in self.counts:
+            raise ValueError(f'topic {topic!r} is not recorded in this bag')
+        with self._buffer_lock:
+            if self.closed:
+                return
+            self._buffer.append((int(timestamp_ns), topic, bytes(data)))
+
+    def roll(self):
+        """Write the buffered messages as one finished storage file and update the metadata.
+
+        Returns the number of messages written (0 writes nothing).
+        """
+        with self._write_lock:
+            with self._buffer_lock:
+                batch, self._buffer = self._buffer, []
+            if not batch:
+                return 0
+            batch.sort(key=lambda m: m[0])
+            plugin, suffix = STORAGES[self.storage]
+            name = f'{self.path.name}_{len(self.files)}'
+            staging = self.path / _PARTIAL / name
+            staging.parent.mkdir(exist_ok=True)
+            if staging.exists():
+                shutil.rmtree(staging)
+            writer = Writer(staging, version=BAG_VERSION, storage_plugin=plugin)
+            for key, value in self.custom_data.items():
+                writer.set_custom_data(key, value)
+            writer.open()
+            connections = {}
+            for topic, msgtype in self.topics:
+                msgdef, rihs01 = self._msgdefs[msgtype]
+                connections[topic] = writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=rihs01)
+            for stamp, topic, data in batch:
+                writer.write(connections[topic], stamp, data)
+            writer.close()
+            produced = staging / f'{name}{suffix}'
+            with open(produced, 'rb') as f:
+                os.fsync(f.fileno())
+            final = self.path / produced.name
+            os.replace(produced, final)
+            shutil.rmtree(staging, ignore_errors=True)
+            for _, topic, _ in batch:
+                self.counts[topic] += 1
+            first, last = batch[0][0], batch[-1][0]
+            self.files.append({'path': final.name, 'starting_time': {'nanoseconds_since_epoch': first},
+                               'duration': {'nanoseconds': last - first}, 'message_count': len(batch)})
+            self.start_ns = first if self.start_ns is None else min(self.start_ns, first)
+            self.end_ns = last if self.end_ns is None else max(self.end_ns, last)
+            self._write_metadata()
+            return len(batch)
+
+    def close(self):
+        """Write what is left and finish the bag (idempotent)."""
+        with self._buffer_lock:
+            if self.closed:
+                return
+            self.closed = True
+        # ``add`` refuses new messages once closed; what was buffered before is still written.
+        self.roll()
+        shutil.rmtree(self.path / _PARTIAL, ignore_errors=True)
+
+    @property
+    def duration(self):
+        """Recorded time span [s] (last minus first message)."""
+        return 0.0 if self.start_ns is None else (self.end_ns - self.start_ns) * 1e-9
+
+    def metadata(self):
+        """The ``metadata.yaml`` content as a dict (rosbag2 version 9, as rosbags writes it)."""
+        start = self.start_ns if self.start_ns is not None else 0
+        duration = 0 if self.start_ns is None else self.end_ns - self.start_ns
+        return {'rosbag2_bagfile_information': {
+            'version': BAG_VERSION,
+            'storage_identifier': self.storage,
+            'relative_file_paths': [f['path'] for f in self.files],
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': sum(self.counts.values()),
+            'topics_with_message_count': [
+                {'topic_metadata': {'name': topic, 'type': msgtype, 'serialization_format': 'cdr',
+                                    'offered_qos_profiles': [],
+                                    'type_description_hash': self._msgdefs[msgtype][1]},
+                 'message_count': self.counts[topic]}
+                for topic, msgtype in self.topics],
+            'compression_format': '',
+            'compression_mode': '',
+            'files': list(self.files),
+            'custom_data': dict(self.custom_data) or None,
+            'ros_distro': 'rosbags',
+        }}
+
+    def _write_metadata(self):
+        yaml = YAML(typ='safe')
+        yaml.default_flow_style = False
+        text = StringIO()
+        yaml.dump(self.metadata(), text)
+        tmp = self.path / 'metadata.yaml.tmp'
+        with open(tmp, 'w', encoding='utf8') as f:
+            f.write(text.getvalue())
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path / 'metadata.yaml')

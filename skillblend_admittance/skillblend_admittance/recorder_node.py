@@ -1,0 +1,160 @@
+"""Node ``recorder``: one crash-safe rosbag2 bag per demonstration (see :mod:`bag_recorder`).
+
+Services ``/recorder/start`` (skillblend_msgs/StartRecording: skill, demo_id; an empty demo_id
+takes the next free number) and ``/recorder/stop`` (StopRecording). Messages are subscribed raw
+(CDR bytes) and written as received, stamped with the receive time, like ``ros2 bag record``.
+"""
+import pathlib
+import threading
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import ParameterDescriptor
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from sensor_msgs.msg import JointState
+from skillblend_msgs.srv import StartRecording, StopRecording
+
+from skillblend_admittance import bag_recorder
+from skillblend_driver.node_main import spin_node
+
+MSG_CLASSES = {
+    'sensor_msgs/msg/JointState': JointState,
+    'geometry_msgs/msg/PoseStamped': PoseStamped,
+    'geometry_msgs/msg/WrenchStamped': WrenchStamped,
+    'geometry_msgs/msg/TwistStamped': TwistStamped,
+}
+
+
+class RecorderNode(Node):
+    def __init__(self):
+        super().__init__('recorder')
+        self.declare_parameter('data_dir', 'demos', ParameterDescriptor(
+            description='folder the demo bags go to, as <data_dir>/<skill>/<demo_id>/ (created if missing)'))
+        self.declare_parameter('storage', 'mcap', ParameterDescriptor(description='"mcap" or "sqlite3"'))
+        self.declare_parameter('roll_period', 1.0, ParameterDescriptor(
+            description='[s] a finished storage file is written this often (at most this much is lost on a kill)'))
+        self.declare_parameter('qos.depth', 2000, ParameterDescriptor(
+            description='subscription queue depth [messages]'))
+        self.declare_parameter('qos.reliable', True, ParameterDescriptor(
+            description='reliable subscriptions (false: best effort, matches any publisher)'))
+        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description='topics to record (a subset of the demo topics); unset = all demo topics'))
+        self.data_dir = pathlib.Path(self.get_parameter('data_dir').value).expanduser()
+        self.storage = self.get_parameter('storage').value
+        if self.storage not in bag_recorder.STORAGES:
+            raise ValueError(f'parameter storage={self.storage!r}: use one of {sorted(bag_recorder.STORAGES)}')
+        self.roll_period = float(self.get_parameter('roll_period').value)
+        if not self.roll_period > 0.0:
+            raise ValueError(f'parameter roll_period must be positive, got {self.roll_period}')
+        known = dict(bag_recorder.DEMO_TOPICS)
+        chosen = self.get_parameter('topics').value or [t for t, _ in bag_recorder.DEMO_TOPICS]
+        unknown = [t for t in chosen if t not in known]
+        if unknown:
+            raise ValueError(f'parameter topics: {unknown} are not demo topics {sorted(known)}')
+        self.topics = [(t, known[t]) for t in chosen]
+        self.qos = QoSProfile(depth=int(self.get_parameter('qos.depth').value))
+        if not self.get_parameter('qos.reliable').value:
+            self.qos.reliability = ReliabilityPolicy.BEST_EFFORT
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+
+        self.writer = None
+        self.subscriptions_ = []
+        self._lock = threading.Lock()
+        self._stop_rolling = threading.Event()
+        self._roller = None
+        self.create_service(StartRecording, '~/start', self.on_start)
+        self.create_service(StopRecording, '~/stop', self.on_stop)
+        self.get_logger().info(f'recording demos to {self.data_dir.resolve()} ({self.storage})')
+
+    def on_start(self, request, response):
+        with self._lock:
+            if self.writer is not None:
+                response.success = False
+                response.message = f'already recording {self.writer.path}: call /recorder/stop first'
+                return response
+            try:
+                path = bag_recorder.demo_bag_path(self.data_dir, request.skill, request.demo_id)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                writer = bag_recorder.RollingBagWriter(
+                    path, self.topics, self.storage,
+                    {'skill': request.skill, 'demo_id': path.name})
+            except (ValueError, OSError) as exc:
+                response.success = False
+                response.message = str(exc)
+                return response
+            self.writer = writer
+            for topic, msgtype in self.topics:
+                self.subscriptions_.append(self.create_subscription(
+                    MSG_CLASSES[msgtype], topic, self._recorder_callback(writer, topic), self.qos, raw=True))
+            self._stop_rolling.clear()
+            self._roller = threading.Thread(target=self._roll_loop, args=(writer,), daemon=True)
+            self._roller.start()
+        response.success = True
+        response.message = f'recording {request.skill}/{path.name}'
+        response.bag_path = str(path)
+        self.get_logger().info(response.message)
+        return response
+
+    def _recorder_callback(self, writer, topic):
+        clock = self.get_clock()
+
+        def callback(data):
+            writer.add(topic, clock.now().nanoseconds, data)
+        return callback
+
+    def _roll_loop(self, writer):
+        while not self._stop_rolling.wait(self.roll_period):
+            try:
+                writer.roll()
+            except Exception as exc:  # noqa: BLE001 - keep recording; report why a file failed
+                self.get_logger().error(f'writing {writer.path} failed: {exc}')
+
+    def _finish(self):
+        """Stop subscriptions and the roll thread, close the bag; return the writer (or None)."""
+        writer, self.writer = self.writer, None
+        for sub in self.subscriptions_:
+            self.destroy_subscription(sub)
+        self.subscriptions_ = []
+        self._stop_rolling.set()
+        if self._roller is not None:
+            self._roller.join()
+            self._roller = None
+        if writer is not None:
+            writer.close()
+        return writer
+
+    def on_stop(self, request, response):
+        with self._lock:
+            if self.writer is None:
+                response.success = False
+                response.message = 'not recording: call /recorder/start first'
+                return response
+            try:
+                writer = self._finish()
+            except OSError as exc:
+                response.success = False
+                response.message = f'closing the bag failed: {exc}'
+                return response
+        response.success = True
+        response.bag_path = str(writer.path)
+        response.n_samples = writer.counts.get('/joint_states', 0)
+        response.duration = writer.duration
+        response.message = (f'{writer.path}: {sum(writer.counts.values())} messages, '
+                            f'{response.n_samples} joint states, {response.duration:.2f} s')
+        self.get_logger().info(response.message)
+        return response
+
+    def shutdown(self):
+        # SIGINT while recording: the bag is finished, not left for a crash recovery.
+        with self._lock:
+            if self.writer is not None:
+                self._finish()
+
+
+def main(args=None):
+    return spin_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    main()
