@@ -1,0 +1,295 @@
+"""The MuJoCo backend of the driver: the cell of :mod:`skillblend_sim.scene` behind RobotBackend.
+
+Control, as the UR controller does it, one 2 ms MuJoCo step per control period:
+
+- The arm's weight is compensated (``gravcomp`` on every arm/tool body), so a held arm does not
+  sag; the peg and anything grasped is NOT compensated (an unknown payload, as on the real arm).
+- ``servo_j``: Menagerie's position servos track the reference ``q``; the reference velocity is
+  fed forward through the servo target (``ctrl = q + kv/kp qd``, so the servo damps the velocity
+  ERROR, not the velocity) and the reference acceleration through ``M(q) qdd`` in
+  ``qfrc_applied``. Reference velocities are capped at the UR5e joint speed limits and positions at
+  the joint limits.
+- ``speed_l``: the commanded twist is approached at most ``acceleration`` per second (linear
+  [m/s^2], angular [rad/s^2], as UR's speedL), mapped to joint velocities through the flange
+  Jacobian (``mj_jacSite``, damped least squares) and integrated into the servo reference.
+- The F/T sensor (MuJoCo force + torque sensors on the tool's mount, at the flange) measures the
+  wrench between wrist 3 and the tool. The backend reports the wrench the ENVIRONMENT applies to
+  the tool, in the base frame, about the flange origin: the tool's own weight (its model mass and
+  centre of mass) is removed, so a still, unloaded arm reads ~0 in any orientation (as a real
+  sensor zeroed with the tool's payload configured), and ``zero_ft_sensor`` subtracts the current
+  reading from all later ones (a held peg's weight, for example). A downward push on the tool reads
+  Fz < 0. The acceleration-stage reading lags the state by one step (2 ms); during motion it
+  includes the tool's inertial forces, as a real sensor does.
+"""
+import time
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from skillblend_driver import ur5e
+from skillblend_driver.robot_interface import RobotBackend, RobotState
+from skillblend_sim import cell, scene
+
+#: The 2F-85 driver joint travels 0 (open) ... 0.8 rad (closed); its actuator takes 0 ... 255.
+_GRIPPER_TRAVEL = 0.8
+_GRIPPER_CTRL_MAX = 255.0
+#: Damping of the speedL Jacobian pseudo-inverse [m] (keeps joint speeds bounded near singularities).
+_SPEEDL_DAMPING = 0.02
+
+
+class SimBackend(RobotBackend):
+    """MuJoCo UR5e cell as a :class:`~skillblend_driver.robot_interface.RobotBackend`.
+
+    Parameters (keyword-only)
+    -------------------------
+    real_time : bool
+        ``wait_period`` keeps wall-clock pace (500 Hz) if True; returns at once if False.
+    object_a_offset : array_like, shape (3,)
+        Translation of object A from its nominal place [m].
+    seed : int
+        Seed of the F/T sensor noise.
+    ft_noise : float
+        Standard deviation of white noise added to the force reading [N] (torque: x 0.01 m).
+    q0 : array_like, shape (6,), optional
+        Initial joint positions [rad]; default ``ur5e.HOME``.
+    """
+
+    def __init__(self, *, real_time=False, object_a_offset=(0.0, 0.0, 0.0), seed=0, ft_noise=0.0,
+                 q0=None):
+        self.period = ur5e.CONTROL_PERIOD
+        self.geometry = cell.CellGeometry(tuple(float(v) for v in np.broadcast_to(object_a_offset, 3)))
+        self.model = scene.build_model(self.geometry)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in scene.ARM_JOINTS])
+        self._vadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in scene.ARM_JOINTS])
+        self._act = np.array([m.actuator(n).id for n in scene.ARM_ACTUATORS])
+        self._kp = m.actuator_gainprm[self._act, 0].copy()
+        self._kv = -m.actuator_biasprm[self._act, 2].copy()
+        self._gripper_act = m.actuator(scene.GRIPPER_ACTUATOR).id
+        self._gripper_qadr = m.jnt_qposadr[m.joint(scene.GRIPPER_JOINT).id]
+        self._flange = m.site(scene.FLANGE_SITE).id
+        self._ft_site = m.site(scene.FT_SITE).id
+        self._force_adr = m.sensor_adr[m.sensor(scene.FORCE_SENSOR).id]
+        self._torque_adr = m.sensor_adr[m.sensor(scene.TORQUE_SENSOR).id]
+        self._tool_root = m.body(scene.GRIPPER_ROOT).id
+        self._tool_mass = m.body_subtreemass[self._tool_root]
+        self._tool_body = m.body(scene.TOOL_BODY).id
+        self._peg_qadr = m.jnt_qposadr[m.joint('peg_free').id]
+        self._rng = np.random.default_rng(seed)
+        self._seed = seed
+        self.ft_noise = float(ft_noise)
+        self._real_time = bool(real_time)
+        self._connected = False
+        self.reset(q0)
+
+    # Options ----------------------------------------------------------------------------------
+    @property
+    def real_time(self):
+        """True: ``wait_period`` keeps wall-clock pace; False: as fast as possible."""
+        return self._real_time
+
+    @real_time.setter
+    def real_time(self, value):
+        self._real_time = bool(value)
+        self._deadline = None
+
+    def set_real_time(self, value):
+        """Switch real-time pacing on or off (same as assigning :attr:`real_time`)."""
+        self.real_time = value
+
+    def reset(self, q=None):
+        """Put the arm at ``q`` [rad] (default HOME), still, the peg in B, the gripper open."""
+        q = ur5e.HOME if q is None else self._checked_q(q, 'reset q')
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self._qadr] = q
+        self.data.ctrl[self._act] = q
+        self.data.ctrl[self._gripper_act] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        self._q_ref = q.copy()
+        self._qd_ref = np.zeros(6)
+        self._qdd_ref = np.zeros(6)
+        self._twist = np.zeros(6)
+        self._gripper_cmd = 1.0
+        self._bias = np.zeros(6)
+        self._deadline = None
+        # Forward once more so the acceleration-stage sensors describe this state.
+        mujoco.mj_step1(self.model, self.data)
+
+    # RobotBackend --------------------------------------------------------------------------------
+    def connect(self):
+        """Nothing to connect to in simulation; marks the backend as streaming."""
+        self._connected = True
+
+    def disconnect(self):
+        """Stop and mark as disconnected. Safe to call twice."""
+        if self._connected:
+            self.stop()
+        self._connected = False
+
+    def read_state(self):
+        """Current :class:`RobotState` (sim time; the wrench lags the state by one step)."""
+        d = self.data
+        position = d.site_xpos[self._flange].copy()
+        quaternion = Rotation.from_matrix(d.site_xmat[self._flange].reshape(3, 3)).as_quat()
+        opening = 1.0 - d.qpos[self._gripper_qadr] / _GRIPPER_TRAVEL
+        return RobotState(time=float(d.time), q=d.qpos[self._qadr].copy(), qd=d.qvel[self._vadr].copy(),
+                          tcp_position=position, tcp_quaternion=quaternion, wrench=self.wrench(),
+                          gripper=float(np.clip(opening, 0.0, 1.0)), protective_stop=False,
+                          connected=self._connected)
+
+    def servo_j(self, q):
+        """Track joint positions ``q`` [rad], shape (6,), this period (servoJ)."""
+        self._require_connection()
+        q = self._checked_q(q, 'servo_j q')
+        qd = self._limit_velocity((q - self._q_ref) / self.period)
+        self._set_reference(self._q_ref + qd * self.period, qd)
+        self._twist[:] = 0.0
+
+    def speed_l(self, twist, acceleration):
+        """Move the flange at ``twist`` [m/s, rad/s], shape (6,), base frame, ramped by ``acceleration``.
+
+        Parameters
+        ----------
+        twist : array_like, shape (6,)
+            Linear then angular velocity of the flange [m/s, rad/s] in the base frame.
+        acceleration : float
+            Ramp limit [m/s^2] of the linear part; the same number [rad/s^2] for the angular part.
+        """
+        self._require_connection()
+        twist = np.asarray(twist, dtype=float)
+        if twist.shape != (6,) or not np.all(np.isfinite(twist)):
+            raise ValueError(f'speed_l twist must be 6 finite numbers, got {twist!r}')
+        if not np.isfinite(acceleration) or acceleration <= 0:
+            raise ValueError(f'speed_l acceleration must be positive, got {acceleration!r}')
+        step = acceleration * self.period
+        for part in (slice(0, 3), slice(3, 6)):
+            delta = twist[part] - self._twist[part]
+            norm = np.linalg.norm(delta)
+            self._twist[part] += delta if norm <= step else delta * (step / norm)
+        qd = self._limit_velocity(self._joint_velocity(self._twist))
+        self._set_reference(self._q_ref + qd * self.period, qd)
+
+    def hold(self):
+        """Hold the last reference position (no new motion command this period)."""
+        self._require_connection()
+        self._set_reference(self._q_ref, np.zeros(6))
+        self._twist[:] = 0.0
+
+    def stop(self):
+        """Stop now: the reference becomes the measured position, at rest."""
+        self._set_reference(self.data.qpos[self._qadr].copy(), np.zeros(6))
+        self._twist[:] = 0.0
+
+    def wait_period(self):
+        """Advance the simulation by one control period; in real time, keep wall-clock pace.
+
+        The real-time schedule is a monotonic deadline advanced by one period per call (no drift
+        from the loop's own run time); if the loop falls more than 10 periods behind, it restarts
+        from now instead of running a burst of catch-up steps.
+        """
+        d, m = self.data, self.model
+        d.ctrl[self._act] = self._q_ref + self._kv / self._kp * self._qd_ref
+        # Inertial feed-forward M(q) qdd_ref on the arm's dofs (the peg's and gripper's stay 0).
+        qdd = np.zeros(m.nv)
+        qdd[self._vadr] = self._qdd_ref
+        force = np.zeros(m.nv)
+        mujoco.mj_mulM(m, d, force, qdd)
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[self._vadr] = force[self._vadr]
+        d.ctrl[self._gripper_act] = _GRIPPER_CTRL_MAX * (1.0 - self._gripper_cmd)
+        # step1 already ran for the current state (positions/velocities); step2 integrates, then
+        # step1 brings kinematics and position sensors to the new state for read_state.
+        mujoco.mj_step2(m, d)
+        mujoco.mj_step1(m, d)
+        if self._real_time:
+            now = time.monotonic()
+            if self._deadline is None or now - self._deadline > 10 * self.period:
+                self._deadline = now
+            self._deadline += self.period
+            delay = self._deadline - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+
+    def set_gripper(self, position):
+        """Move the 2F-85 to ``position``: 0 closed ... 1 open (it stops on an object it grasps)."""
+        position = float(position)
+        if not 0.0 <= position <= 1.0:
+            raise ValueError(f'gripper position must be in [0, 1] (0 closed, 1 open), got {position}')
+        self._gripper_cmd = position
+
+    def zero_ft_sensor(self):
+        """Take the current reading as the sensor's bias (subtracted from later readings)."""
+        self._bias = self._bias + self.wrench()
+
+    def apply_external_wrench(self, wrench):
+        """Apply ``wrench`` [N, N m], shape (6,), base frame, at the flange origin, on the tool.
+
+        The wrench stays applied until replaced (apply zeros to remove it).
+        """
+        wrench = np.asarray(wrench, dtype=float)
+        if wrench.shape != (6,) or not np.all(np.isfinite(wrench)):
+            raise ValueError(f'external wrench must be 6 finite numbers, got {wrench!r}')
+        # xfrc_applied acts at the body's centre of mass: move the torque there from the flange.
+        arm = self.data.site_xpos[self._flange] - self.data.xipos[self._tool_body]
+        self.data.xfrc_applied[self._tool_body, :3] = wrench[:3]
+        self.data.xfrc_applied[self._tool_body, 3:] = wrench[3:] + np.cross(arm, wrench[:3])
+
+    # Sim extras -----------------------------------------------------------------------------------
+    def wrench(self):
+        """Environment wrench on the tool [N, N m], shape (6,), base frame, about the flange."""
+        d, m = self.data, self.model
+        rot = d.site_xmat[self._ft_site].reshape(3, 3)
+        # The sensors give the wrench wrist 3 exerts on the tool subtree (site frame). Still, the
+        # tool is in equilibrium under it, its weight and the environment's wrench:
+        # env = -(wrist 3 on tool) - weight, torques about the flange.
+        force = rot @ d.sensordata[self._force_adr:self._force_adr + 3]
+        torque = rot @ d.sensordata[self._torque_adr:self._torque_adr + 3]
+        weight = self._tool_mass * m.opt.gravity
+        lever = d.subtree_com[self._tool_root] - d.site_xpos[self._ft_site]
+        wrench = -np.concatenate([force + weight, torque + np.cross(lever, weight)]) - self._bias
+        if self.ft_noise > 0:
+            wrench += self._rng.normal(0.0, self.ft_noise, 6) * np.repeat([1.0, 0.01], 3)
+        return wrench
+
+    def object_poses(self):
+        """Poses of ``peg``, ``object_a``, ``object_b``: name -> (position (3,) [m], quaternion xyzw)."""
+        d = self.data
+        poses = {}
+        for name in (scene.PEG_BODY, scene.OBJECT_A_BODY, scene.OBJECT_B_BODY):
+            body = d.body(name)
+            poses[name] = (body.xpos.copy(), np.roll(body.xquat, -1).copy())
+        return poses
+
+    # Internals -----------------------------------------------------------------------------------
+    def _require_connection(self):
+        if not self._connected:
+            raise ConnectionError('the sim backend is not connected: call connect() first')
+
+    @staticmethod
+    def _checked_q(q, what):
+        q = np.asarray(q, dtype=float)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            raise ValueError(f'{what} must be 6 finite joint positions [rad], got {q!r}')
+        if not ur5e.within_position_limits(q):
+            raise ValueError(f'{what} {q.tolist()} is outside the UR5e joint limits')
+        return q.copy()
+
+    @staticmethod
+    def _limit_velocity(qd):
+        scale = np.max(np.abs(qd) / ur5e.VELOCITY_LIMITS)
+        return qd / scale if scale > 1.0 else qd
+
+    def _set_reference(self, q, qd):
+        q = np.clip(q, ur5e.POSITION_LOWER, ur5e.POSITION_UPPER)
+        self._qdd_ref = np.clip((qd - self._qd_ref) / self.period,
+                                -ur5e.ACCELERATION_LIMITS, ur5e.ACCELERATION_LIMITS)
+        self._q_ref, self._qd_ref = q, qd
+
+    def _joint_velocity(self, twist):
+        jacp = np.zeros((3, self.model.nv))
+        jacr = np.zeros((3, self.model.nv))
+        mujoco.mj_jacSite(self.model, self.data, jacp, jacr, self._flange)
+        J = np.vstack([jacp, jacr])[:, self._vadr]
+        return J.T @ np.linalg.solve(J @ J.T + _SPEEDL_DAMPING ** 2 * np.eye(6), twist)
