@@ -8,7 +8,6 @@ import pathlib
 import threading
 
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import ParameterDescriptor
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
@@ -38,8 +37,8 @@ class RecorderNode(Node):
             description='subscription queue depth [messages]'))
         self.declare_parameter('qos.reliable', True, ParameterDescriptor(
             description='reliable subscriptions (false: best effort, matches any publisher)'))
-        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-            description='topics to record (a subset of the demo topics); unset = all demo topics'))
+        self.declare_parameter('topics', [t for t, _ in bag_recorder.DEMO_TOPICS], ParameterDescriptor(
+            description='topics to record (a subset of the demo topics)'))
         self.data_dir = pathlib.Path(self.get_parameter('data_dir').value).expanduser()
         self.storage = self.get_parameter('storage').value
         if self.storage not in bag_recorder.STORAGES:

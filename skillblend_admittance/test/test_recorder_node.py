@@ -1,0 +1,196 @@
+"""The recorder node as a real process: bags readable by rosbags and mcap-ros2-support, safe names,
+no overwrite, and a SIGKILLed recording still readable up to its last finished second."""
+import glob
+import os
+import signal
+import time
+
+import pytest
+import rclpy
+import yaml
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import JointState
+from skillblend_msgs.srv import StartRecording, StopRecording
+
+from ros_testing import call_service, wait_for_service
+
+pytestmark = pytest.mark.integration
+TOPICS = {'/joint_states': JointState, '/tcp_pose': PoseStamped, '/wrench': WrenchStamped,
+          '/wrench_filtered': WrenchStamped, '/cmd_twist': TwistStamped}
+
+
+class Publisher:
+    """Publishes every demo topic at ``rate`` Hz; the joint state i carries position[0] = i."""
+
+    def __init__(self, node):
+        self.node = node
+        self.pubs = {t: node.create_publisher(c, t, 100) for t, c in TOPICS.items()}
+        self.i = 0
+        self.sent_at = []  # monotonic time of each joint state
+
+    def run(self, duration, rate=250.0):
+        end = time.monotonic() + duration
+        period = 1.0 / rate
+        next_t = time.monotonic()
+        while time.monotonic() < end:
+            js = JointState()
+            js.name = ['shoulder_pan_joint', 'shoulder_lift_joint']
+            js.position = [float(self.i), -1.5]
+            js.header.stamp = self.node.get_clock().now().to_msg()
+            self.pubs['/joint_states'].publish(js)
+            pose = PoseStamped()
+            pose.pose.position.x = float(self.i)
+            pose.pose.orientation.w = 1.0
+            self.pubs['/tcp_pose'].publish(pose)
+            w = WrenchStamped()
+            w.wrench.force.z = float(self.i)
+            self.pubs['/wrench'].publish(w)
+            self.pubs['/wrench_filtered'].publish(w)
+            self.pubs['/cmd_twist'].publish(TwistStamped())
+            self.sent_at.append(time.monotonic())
+            self.i += 1
+            next_t += period
+            rclpy.spin_once(self.node, timeout_sec=max(0.0, next_t - time.monotonic()))
+
+
+def clients(node):
+    start = node.create_client(StartRecording, '/recorder/start')
+    stop = node.create_client(StopRecording, '/recorder/stop')
+    wait_for_service(node, start)
+    return start, stop
+
+
+def start_request(skill, demo_id):
+    return StartRecording.Request(skill=skill, demo_id=demo_id)
+
+
+def wait_matched(node, pub_helper, timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if all(p.get_subscription_count() > 0 for p in pub_helper.pubs.values()):
+            return
+        rclpy.spin_once(node, timeout_sec=0.05)
+    pytest.fail('the recorder did not subscribe to every demo topic')
+
+
+def read_joint_indices(bag):
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == '/joint_states']
+        indices = [int(store.deserialize_cdr(raw, c.msgtype).position[0])
+                   for c, _, raw in reader.messages(connections=conns)]
+        topics = {c.topic for c in reader.connections}
+    with open(os.path.join(bag, 'metadata.yaml')) as f:
+        custom = yaml.safe_load(f)['rosbag2_bagfile_information']['custom_data']
+    return indices, topics, custom
+
+
+def test_record_read_by_rosbags_and_mcap(launch_node, ros_node, tmp_path):
+    data = tmp_path / 'demos'
+    launch_node('skillblend_admittance', 'recorder', {'data_dir': str(data)})
+    start, stop = clients(ros_node)
+    pub = Publisher(ros_node)
+    res = call_service(ros_node, start, start_request('Up_B', '3'))
+    assert res.success, res.message
+    assert res.bag_path == str((data / 'Up_B' / '3').resolve())
+    wait_matched(ros_node, pub)
+    pub.run(2.5)
+    time.sleep(0.2)
+    res = call_service(ros_node, stop, StopRecording.Request())
+    assert res.success, res.message
+    bag = res.bag_path
+    indices, topics, custom = read_joint_indices(bag)
+    assert topics == set(TOPICS)
+    assert custom == {'skill': 'Up_B', 'demo_id': '3'}
+    assert res.n_samples == len(indices)
+    # Reliable transport, depth 2000: everything from the first recorded sample on, in order.
+    assert indices == list(range(indices[0], pub.i))
+    assert len(indices) > 0.9 * pub.i
+    assert res.duration == pytest.approx((len(indices) - 1) / 250.0, abs=0.3)
+    meta = yaml.safe_load(open(os.path.join(bag, 'metadata.yaml')))['rosbag2_bagfile_information']
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
+    assert len(meta['relative_file_paths']) >= 2  # rolled once a second
+    assert not os.path.exists(os.path.join(bag, '.partial'))
+
+    # mcap + mcap-ros2-support, independently of rosbags.
+    from mcap_ros2.reader import read_ros2_messages
+    mcap_indices = []
+    for path in meta['relative_file_paths']:
+        for m in read_ros2_messages(os.path.join(bag, path), topics=['/joint_states']):
+            mcap_indices.append(int(m.ros_msg.position[0]))
+    assert sorted(mcap_indices) == indices
+
+
+def test_overwrite_and_escapes_refused(launch_node, ros_node, tmp_path):
+    data = tmp_path / 'demos'
+    outside = tmp_path / 'outside'
+    outside.mkdir()
+    data.mkdir()
+    os.symlink(outside, data / 'evil')
+    rec = launch_node('skillblend_admittance', 'recorder', {'data_dir': str(data)})
+    start, stop = clients(ros_node)
+    res = call_service(ros_node, start, start_request('Down_B', '0'))
+    assert res.success, res.message
+    res = call_service(ros_node, start, start_request('Down_B', '1'))
+    assert not res.success and 'already recording' in res.message
+    assert call_service(ros_node, stop, StopRecording.Request()).success
+    assert not call_service(ros_node, stop, StopRecording.Request()).success
+    res = call_service(ros_node, start, start_request('Down_B', '0'))
+    assert not res.success and 'refusing to overwrite' in res.message
+    for skill, demo in (('..', 'x'), ('Down_B', '../1'), ('a/b', '0'), ('', '0'), ('Down_B', '/tmp/x'),
+                        ('ok', '.hidden'), ('sp ace', '0')):
+        res = call_service(ros_node, start, start_request(skill, demo))
+        assert not res.success and 'not allowed' in res.message, (skill, demo, res.message)
+    res = call_service(ros_node, start, start_request('evil', '0'))
+    assert not res.success and 'outside the data directory' in res.message
+    assert list(outside.iterdir()) == []
+    # Empty demo_id: the next free number.
+    res = call_service(ros_node, start, start_request('Down_B', ''))
+    assert res.success and res.bag_path.endswith('Down_B/1'), res.bag_path
+    assert call_service(ros_node, stop, StopRecording.Request()).success
+    assert rec.alive()
+
+
+def test_sigkill_mid_demo_leaves_a_readable_bag(launch_node, ros_node, tmp_path):
+    data = tmp_path / 'demos'
+    rec = launch_node('skillblend_admittance', 'recorder', {'data_dir': str(data)})
+    start, _ = clients(ros_node)
+    pub = Publisher(ros_node)
+    res = call_service(ros_node, start, start_request('Up_B', 'killed'))
+    assert res.success, res.message
+    wait_matched(ros_node, pub)
+    pub.run(3.6)
+    killed_at = time.monotonic()
+    os.kill(rec.proc.pid, signal.SIGKILL)
+    rec.kill()
+    assert rec.proc.returncode == -signal.SIGKILL
+    indices, topics, custom = read_joint_indices(res.bag_path)
+    assert topics == set(TOPICS) and custom['skill'] == 'Up_B'
+    # Everything published more than ~1 s (one roll period, plus slack) before the kill is there.
+    sent_before = sum(1 for t in pub.sent_at if t < killed_at - 1.3)
+    assert indices[-1] >= sent_before - 1
+    assert indices == list(range(indices[0], indices[-1] + 1))
+    # The lfd package's reader takes the same bag.
+    from skillblend_lfd import bag_io
+    demo = bag_io.read_demo_bag(res.bag_path)
+    assert demo.q.shape == (len(indices), 2)
+    assert demo.q[:, 0].tolist() == [float(i) for i in indices]
+    assert demo.skill == 'Up_B' and demo.demo_id == 'killed'
+
+
+def test_sqlite3_storage(launch_node, ros_node, tmp_path):
+    data = tmp_path / 'demos'
+    launch_node('skillblend_admittance', 'recorder', {'data_dir': str(data), 'storage': 'sqlite3'})
+    start, stop = clients(ros_node)
+    pub = Publisher(ros_node)
+    assert call_service(ros_node, start, start_request('Up_B', '0')).success
+    wait_matched(ros_node, pub)
+    pub.run(1.5)
+    time.sleep(0.2)
+    res = call_service(ros_node, stop, StopRecording.Request())
+    assert res.success, res.message
+    assert glob.glob(os.path.join(res.bag_path, '*.db3'))
+    indices, _, _ = read_joint_indices(res.bag_path)
+    assert len(indices) == res.n_samples > 0
