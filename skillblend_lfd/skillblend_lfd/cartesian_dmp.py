@@ -1,0 +1,193 @@
+"""Cartesian DMP: position by the joint DMP of :mod:`skillblend_lfd.dmp`, orientation by a quaternion DMP.
+
+Quaternions are (x, y, z, w). The orientation system (Ude et al.), with ``eta = tau * omega``::
+
+    tau * d(eta)/dt = alpha_y * (beta_y * 2 log(g * conj(q)) - eta) + f(x)
+    tau * dq/dt     = 1/2 * eta * q
+
+``2 log(g * conj(q))`` is the rotation vector of ``g q^-1`` (world frame). The orientation forcing
+term is ``sum w phi / sum phi * x`` without goal scaling (scaling a rotation-vector amplitude per
+axis is not meaningful). Integration uses the exponential map, so the quaternion stays unit norm.
+
+References
+----------
+A. Ude, B. Nemec, T. Petric, J. Morimoto, "Orientation in Cartesian space dynamic movement
+primitives", ICRA 2014.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from skillblend_lfd.dmp import (
+    DEFAULT_ALPHA_X,
+    DEFAULT_ALPHA_Y,
+    DEFAULT_BETA_Y,
+    DEFAULT_N_BASIS,
+    DMP,
+    _check,
+    basis_centers_widths,
+    fit_dmp,
+    forcing_features,
+)
+
+
+def continuous_quaternions(quat):
+    """Flip signs so consecutive quaternions (n, 4) lie in the same hemisphere (q and -q are one rotation)."""
+    q = np.array(quat, dtype=float)
+    flips = np.concatenate([[False], np.einsum('ij,ij->i', q[1:], q[:-1]) < 0])
+    sign = np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)
+    return q * sign[:, None]
+
+
+def rotvec_to_quaternions(rotvec):
+    """UR rotation vectors (n, 3) [rad] -> continuous unit quaternions (n, 4) (x, y, z, w)."""
+    return continuous_quaternions(Rotation.from_rotvec(np.asarray(rotvec, dtype=float)).as_quat())
+
+
+def angular_velocity(quat, dt):
+    """World-frame angular velocity (n, 3) [rad/s] of a quaternion sequence sampled every ``dt`` [s]."""
+    R = Rotation.from_quat(quat)
+    n = len(quat)
+    w = np.zeros((n, 3))
+    if n < 2:
+        return w
+    forward = (R[1:] * R[:-1].inv()).as_rotvec() / dt
+    w[0], w[-1] = forward[0], forward[-1]
+    if n > 2:
+        w[1:-1] = (R[2:] * R[:-2].inv()).as_rotvec() / (2 * dt)
+    return w
+
+
+@dataclass
+class QuaternionDMP:
+    """Fitted orientation DMP; ``weights`` (n_basis, 3), ``q0``/``goal`` (4,) unit quaternions."""
+
+    weights: np.ndarray
+    q0: np.ndarray
+    goal: np.ndarray
+    tau: float
+    dt: float
+    alpha_y: float = DEFAULT_ALPHA_Y
+    beta_y: float = DEFAULT_BETA_Y
+    alpha_x: float = DEFAULT_ALPHA_X
+
+    def to_arrays(self):
+        return {'weights': self.weights, 'q0': self.q0, 'goal': self.goal,
+                'params': np.array([self.tau, self.dt, self.alpha_y, self.beta_y, self.alpha_x])}
+
+    @classmethod
+    def from_arrays(cls, a):
+        w = _check(a, 'weights', 2)
+        if w.shape[1] != 3:
+            raise ValueError(f'orientation weights need 3 columns, got {w.shape}')
+        q0, g = _check(a, 'q0', 1, (4,)), _check(a, 'goal', 1, (4,))
+        for name, q in (('q0', q0), ('goal', g)):
+            if abs(np.linalg.norm(q) - 1.0) > 1e-6:
+                raise ValueError(f'{name} is not a unit quaternion')
+        p = _check(a, 'params', 1, (5,))
+        if p[0] <= 0 or p[1] <= 0:
+            raise ValueError('tau and dt must be positive')
+        return cls(w, q0, g, *(float(v) for v in p))
+
+    def rollout(self, start=None, goal=None, duration=None, dt=None):
+        """Orientation trajectory.
+
+        Returns
+        -------
+        t : ndarray, shape (n,)
+        quat : ndarray, shape (n, 4)
+            Unit quaternions (x, y, z, w), hemisphere-continuous.
+        omega, omega_dot : ndarray, shape (n, 3)
+            Angular velocity [rad/s] and acceleration [rad/s^2], world frame.
+        """
+        q0 = self.q0 if start is None else np.asarray(start, dtype=float)
+        g = self.goal if goal is None else np.asarray(goal, dtype=float)
+        tau = self.tau if duration is None else float(duration)
+        dt = self.dt if dt is None else float(dt)
+        if not (tau > 0 and dt > 0):
+            raise ValueError('duration and dt must be positive')
+        n = max(int(round(tau / dt)), 1) + 1
+        t = np.linspace(0.0, tau, n)
+        h = t[1] - t[0]
+        centers, widths = basis_centers_widths(self.weights.shape[0], self.alpha_x)
+        f = forcing_features(np.exp(-self.alpha_x * t / tau), centers, widths) @ self.weights
+        G = Rotation.from_quat(g)
+        R = Rotation.from_quat(q0)
+        omega = np.zeros(3)
+        quats = np.empty((n, 4))
+        omegas = np.empty((n, 3))
+        domegas = np.empty((n, 3))
+        # Semi-implicit Euler on omega, exponential map on the rotation (stays on SO(3)).
+        for k in range(n):
+            quats[k] = R.as_quat()
+            err = (G * R.inv()).as_rotvec()
+            domega = (self.alpha_y * (self.beta_y * err - tau * omega) + f[k]) / tau ** 2
+            omegas[k], domegas[k] = omega, domega
+            omega = omega + domega * h
+            R = Rotation.from_rotvec(omega * h) * R
+        return t, continuous_quaternions(quats), omegas, domegas
+
+
+def fit_quaternion_dmp(t, quat, n_basis=DEFAULT_N_BASIS, alpha_y=DEFAULT_ALPHA_Y, beta_y=DEFAULT_BETA_Y,
+                       alpha_x=DEFAULT_ALPHA_X, regularization=1e-9):
+    """Least-squares orientation DMP from one demo: ``t`` (n,) [s], ``quat`` (n, 4) (x, y, z, w)."""
+    t = np.asarray(t, dtype=float)
+    quat = continuous_quaternions(np.asarray(quat, dtype=float))
+    if quat.ndim != 2 or quat.shape[1] != 4 or t.shape != (quat.shape[0],):
+        raise ValueError(f'expected t (n,) and quat (n, 4), got {t.shape} and {quat.shape}')
+    if not np.all(np.isfinite(quat)):
+        raise ValueError('orientation demo contains NaN or inf')
+    dt = float(np.mean(np.diff(t)))
+    tau = float(t[-1] - t[0])
+    R = Rotation.from_quat(quat)
+    omega = angular_velocity(quat, dt)
+    domega = np.gradient(omega, dt, axis=0)
+    err = (Rotation.from_quat(quat[-1]) * R.inv()).as_rotvec()
+    f_target = tau ** 2 * domega - alpha_y * (beta_y * err - tau * omega)
+    centers, widths = basis_centers_widths(n_basis, alpha_x)
+    F = forcing_features(np.exp(-alpha_x * (t - t[0]) / tau), centers, widths)
+    Gm = F.T @ F
+    Gm[np.diag_indices_from(Gm)] += regularization * np.trace(Gm) / n_basis
+    weights = np.linalg.solve(Gm, F.T @ f_target)
+    return QuaternionDMP(weights, R[0].as_quat(), R[-1].as_quat(), tau, dt, alpha_y, beta_y, alpha_x)
+
+
+@dataclass
+class CartesianDMP:
+    """Position DMP (3 dims) + quaternion DMP of one pose demo."""
+
+    position: DMP
+    orientation: QuaternionDMP
+
+    def to_arrays(self):
+        out = {'pos_' + k: v for k, v in self.position.to_arrays().items()}
+        out.update({'rot_' + k: v for k, v in self.orientation.to_arrays().items()})
+        return out
+
+    @classmethod
+    def from_arrays(cls, a):
+        pos = DMP.from_arrays({k[4:]: a[k] for k in a if k.startswith('pos_')})
+        if pos.n_dims != 3:
+            raise ValueError('the position DMP must have 3 dimensions')
+        return cls(pos, QuaternionDMP.from_arrays({k[4:]: a[k] for k in a if k.startswith('rot_')}))
+
+    def rollout(self, start=None, goal=None, duration=None, dt=None):
+        """Pose trajectory; ``start``/``goal`` are (position (3,), quaternion (4,)) tuples or None.
+
+        Returns
+        -------
+        t : ndarray, shape (n,)
+        position : ndarray, shape (n, 3) [m]
+        quat : ndarray, shape (n, 4)
+        """
+        ps, qs = (None, None) if start is None else start
+        pg, qg = (None, None) if goal is None else goal
+        t, p, _, _ = self.position.rollout(ps, pg, duration, dt)
+        _, q, _, _ = self.orientation.rollout(qs, qg, duration, dt)
+        return t, p, q
+
+
+def fit_cartesian_dmp(t, position, quat, n_basis=DEFAULT_N_BASIS, **kwargs):
+    """Fit position (n, 3) [m] and orientation (n, 4) DMPs on the same demo."""
+    return CartesianDMP(fit_dmp(t, position, n_basis, **kwargs), fit_quaternion_dmp(t, quat, n_basis, **kwargs))

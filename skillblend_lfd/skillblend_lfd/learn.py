@@ -1,0 +1,192 @@
+"""Learning a skill model from demos (ROS-free): validation, idle trimming, fit, reproduction error."""
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from skillblend_driver import ur5e
+from skillblend_lfd.cartesian_dmp import continuous_quaternions, fit_cartesian_dmp
+from skillblend_lfd.dmp import DEFAULT_N_BASIS, fit_dmp
+from skillblend_lfd.gmm import DEFAULT_N_COMPONENTS, fit_gmm, fit_gmm_bic
+from skillblend_lfd.phase import medoid, phase
+from skillblend_lfd.skills import CartesianDMPSkill, GMRSkill, JointDMPSkill
+from skillblend_lfd.trim import idle_bounds
+
+METHODS = ('dmp', 'gmr')
+SPACES = ('joint', 'cartesian')
+
+
+@dataclass
+class LearnOptions:
+    """Learning options; 0 / None mean the defaults."""
+
+    method: str = 'dmp'
+    space: str = 'joint'
+    n_basis: int = DEFAULT_N_BASIS
+    n_components: int = DEFAULT_N_COMPONENTS
+    trim_idle: bool = False
+    seed: int = 0
+    demo_index: int = None     # DMP: which demo; None = the medoid
+    bic: bool = False          # GMR: choose K by BIC among bic_candidates
+    bic_candidates: tuple = (2, 4, 6, 8, 10, 12)
+    dmp_params: dict = field(default_factory=dict)   # alpha_y, beta_y, alpha_x
+    trim_threshold: float = 2e-3
+
+
+@dataclass
+class Learned:
+    """Result: the model, a metadata summary (plain types), RMSE [rad] or [m] and notes for the user."""
+
+    model: object
+    summary: dict
+    rmse: float
+    notes: list
+
+
+@dataclass
+class _Series:
+    t: np.ndarray
+    y: np.ndarray          # joint positions, or [position, quaternion] for cartesian
+    q: np.ndarray          # joints at the same times
+
+
+def _cartesian(demo):
+    """Pose samples at the joint-state times: the bag's /tcp_pose, or DH forward kinematics if absent."""
+    if demo.tcp_position is not None and len(demo.tcp_position) >= 2:
+        quat = continuous_quaternions(demo.tcp_quaternion)
+        pos = np.column_stack([np.interp(demo.t, demo.tcp_t, demo.tcp_position[:, i]) for i in range(3)])
+        qq = np.column_stack([np.interp(demo.t, demo.tcp_t, quat[:, i]) for i in range(4)])
+        return np.hstack([pos, qq / np.linalg.norm(qq, axis=1, keepdims=True)]), 'tcp_pose'
+    p, quat = ur5e.flange_pose(demo.q)
+    return np.hstack([p, continuous_quaternions(quat)]), 'forward kinematics'
+
+
+def _uniform(t, y, dt):
+    grid = np.arange(0.0, t[-1] - t[0] + 0.5 * dt, dt)
+    return grid, np.column_stack([np.interp(grid, t - t[0], y[:, i]) for i in range(y.shape[1])])
+
+
+def learn(demos, options):
+    """Fit ``options.method`` in ``options.space`` to ``demos`` (list of bag_io.Demo).
+
+    Raises
+    ------
+    ValueError
+        With a message for the user: no demos, inconsistent joint counts, too few samples,
+        non-finite samples, unknown method/space.
+    """
+    o = options
+    if o.method not in METHODS:
+        raise ValueError(f'unknown method {o.method!r}; expected one of {METHODS}')
+    if o.space not in SPACES:
+        raise ValueError(f'unknown space {o.space!r}; expected one of {SPACES}')
+    if not demos:
+        raise ValueError('no demos given')
+    dofs = sorted({d.q.shape[1] for d in demos})
+    if len(dofs) > 1:
+        raise ValueError(f'demos have different joint counts {dofs}')
+    if dofs[0] != ur5e.DOF:
+        raise ValueError(f'demos have {dofs[0]} joints; the UR5e has {ur5e.DOF}')
+    notes = []
+    series = []
+    removed = []
+    for d in demos:
+        if len(d.t) < 3:
+            raise ValueError(f'demo {d.path} has only {len(d.t)} samples')
+        t, q = d.t, d.q
+        y = q
+        if o.space == 'cartesian':
+            y, source = _cartesian(d)
+            if source != 'tcp_pose':
+                notes.append(f'{d.path}: no /tcp_pose, pose from forward kinematics')
+        if o.trim_idle:
+            tr = idle_bounds(t, q, o.trim_threshold)
+            t, q, y = t[tr.start:tr.stop], q[tr.start:tr.stop], y[tr.start:tr.stop]
+            removed.append((tr.removed_start, tr.removed_end))
+        series.append(_Series(t - t[0], y, q))
+    if o.trim_idle:
+        r = np.array(removed)
+        notes.append(f'trim_idle removed {r[:, 0].mean():.3f} s (start) and {r[:, 1].mean():.3f} s (end) '
+                     f'on average from {len(r)} demos')
+    dt = float(np.median(np.concatenate([np.diff(s.t) for s in series])))
+    if not dt > 0:
+        raise ValueError('demo sample times do not increase')
+    durations = np.array([s.t[-1] for s in series])
+    summary = {'n_demos': len(series), 'dof': ur5e.DOF, 'space': o.space, 'dt': dt,
+               'duration': float(durations.mean()), 'trim_idle': bool(o.trim_idle)}
+    if o.method == 'dmp':
+        model, rmse, idx = _learn_dmp(series, dt, o)
+        summary.update(demo_index=idx, n_basis=int(o.n_basis), duration=float(series[idx].t[-1]),
+                       demo=demos[idx].path)
+        notes.append(f'DMP fitted on demo {idx} ({demos[idx].path}, '
+                     f'{"given" if o.demo_index is not None else "the medoid"})')
+    else:
+        model, rmse, k = _learn_gmr(series, dt, o, notes)
+        summary.update(n_components=int(k))
+    summary['reproduction_rmse'] = float(rmse)
+    return Learned(model, summary, float(rmse), notes)
+
+
+def _learn_dmp(series, dt, o):
+    if o.demo_index is not None:
+        if not 0 <= o.demo_index < len(series):
+            raise ValueError(f'demo_index {o.demo_index} is outside 0..{len(series) - 1}')
+        idx = int(o.demo_index)
+    else:
+        idx = medoid([(s.t, s.y[:, :3] if o.space == 'cartesian' else s.y) for s in series])
+    s = series[idx]
+    t, y = _uniform(s.t, s.y, dt)
+    if len(t) < max(3, o.n_basis):
+        raise ValueError(f'demo {idx} has {len(t)} samples, fewer than the {o.n_basis} basis functions')
+    if o.space == 'joint':
+        model = JointDMPSkill(fit_dmp(t, y, o.n_basis, **o.dmp_params))
+        errors = []
+        for d in series:
+            tt, yy, _, _ = model.dmp.rollout(d.y[0], d.y[-1], d.t[-1], dt)
+            errors.append(_interp(tt, yy, d.t) - d.y)
+    else:
+        model = CartesianDMPSkill(fit_cartesian_dmp(t, y[:, :3], y[:, 3:], o.n_basis, **o.dmp_params),
+                                  s.q[0], s.q[-1])
+        errors = []
+        for d in series:
+            tt, yy, _, _ = model.dmp.position.rollout(d.y[0, :3], d.y[-1, :3], d.t[-1], dt)
+            errors.append(_interp(tt, yy, d.t) - d.y[:, :3])
+    return model, _rms(errors), idx
+
+
+def _learn_gmr(series, dt, o, notes):
+    if o.space == 'joint':
+        outputs = [s.y for s in series]
+        quat_ref = None
+    else:
+        mid = series[0].y[len(series[0].y) // 2, 3:]
+        quat_ref = mid / np.linalg.norm(mid)
+        R_ref_inv = Rotation.from_quat(quat_ref).inv()
+        outputs = [np.hstack([s.y[:, :3], (Rotation.from_quat(s.y[:, 3:]) * R_ref_inv).as_rotvec()])
+                   for s in series]
+    X = np.vstack([np.column_stack([phase(s.t), y]) for s, y in zip(series, outputs)])
+    if o.bic:
+        gmm, scores = fit_gmm_bic(X, o.bic_candidates, seed=o.seed)
+        notes.append('BIC per K: ' + ', '.join(f'{k}: {v:.4g}' for k, v in scores.items()))
+    else:
+        if len(X) < o.n_components:
+            raise ValueError(f'{len(X)} samples are fewer than the {o.n_components} GMM components')
+        gmm = fit_gmm(X, o.n_components, seed=o.seed)
+    notes.append(f'GMM K={gmm.n_components}, {gmm.n_iter} EM iterations, '
+                 f'log-likelihood {gmm.log_likelihood:.4g} per sample')
+    duration = float(np.mean([s.t[-1] for s in series]))
+    model = GMRSkill(gmm, duration, dt, o.space, quat_ref, series[0].q[0] if o.space == 'cartesian' else None)
+    errors = []
+    for s, y in zip(series, outputs):
+        mean = model.gmr.predict(phase(s.t), covariance=False)
+        errors.append((mean - y)[:, :3] if o.space == 'cartesian' else mean - y)
+    return model, _rms(errors), gmm.n_components
+
+
+def _interp(t_src, y_src, t):
+    return np.column_stack([np.interp(t, t_src, y_src[:, i]) for i in range(y_src.shape[1])])
+
+
+def _rms(errors):
+    e = np.concatenate([np.ravel(x) for x in errors])
+    return float(np.sqrt(np.mean(e ** 2)))

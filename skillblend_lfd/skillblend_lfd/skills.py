@@ -1,0 +1,209 @@
+"""Skill models learned from demos and their generation as joint trajectories (ROS-free).
+
+A skill model turns (start, goal, duration, dt) into joint positions, velocities, accelerations
+and, for GMR, the conditional covariance Sigma(t). Models:
+
+- ``dmp`` / joint: :class:`~skillblend_lfd.dmp.DMP` on the joints of one representative demo.
+- ``dmp`` / cartesian: :class:`~skillblend_lfd.cartesian_dmp.CartesianDMP` on the flange pose;
+  joint start/goal overrides go through forward kinematics, the pose trajectory back through
+  damped-least-squares IK seeded sample by sample from the start configuration.
+- ``gmr`` / joint: GMM on [phase, q] of all demos, GMR mean and Sigma(t).
+- ``gmr`` / cartesian: GMM on [phase, position, rotation vector of q q_ref^-1]; IK as above,
+  Sigma(t) mapped to joint space to first order, J^+ Sigma J^+T.
+
+GMR start/goal overrides: the mean is shifted by a smooth offset that is the start offset
+(start - m(0)) at phase 0 and the goal offset (goal - m(1)) at phase 1, blended by the
+minimum-jerk polynomial b(s) = 10 s^3 - 15 s^4 + 6 s^5 (zero slope and curvature at both ends, so
+no velocity or acceleration step is added at the junctions). Sigma(t) is unchanged: the tube is
+translated with the mean, its width is as learned.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from skillblend_driver import ur5e
+from skillblend_lfd.cartesian_dmp import CartesianDMP, continuous_quaternions
+from skillblend_lfd.dmp import DMP, _check
+from skillblend_lfd.gmm import GMM
+from skillblend_lfd.gmr import GMR
+
+
+def min_jerk_blend(s):
+    """10 s^3 - 15 s^4 + 6 s^5 for phase ``s`` in [0, 1]."""
+    s = np.clip(s, 0.0, 1.0)
+    return s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+def _grid(duration, dt):
+    n = max(int(round(duration / dt)), 1) + 1
+    return np.linspace(0.0, duration, n)
+
+
+def _derivatives(t, q):
+    if len(t) < 2:
+        return np.zeros_like(q), np.zeros_like(q)
+    qd = np.gradient(q, t, axis=0)
+    return qd, np.gradient(qd, t, axis=0)
+
+
+def ik_along(position, quaternion, q_seed):
+    """Joint path (n, 6) for a pose path (n, 3), (n, 4), each IK seeded with the previous solution.
+
+    Raises ValueError (from :func:`skillblend_driver.ur5e.inverse_kinematics`) with the failing index.
+    """
+    q = np.empty((len(position), ur5e.DOF))
+    seed = np.asarray(q_seed, dtype=float)
+    for k in range(len(position)):
+        try:
+            seed = ur5e.inverse_kinematics(position[k], quaternion[k], seed)
+        except ValueError as exc:
+            raise ValueError(f'pose {k} of {len(position)} is not reachable: {exc}') from None
+        q[k] = seed
+    return q
+
+
+@dataclass
+class Trajectory:
+    """Generated joint trajectory: t (n,) [s], q/qd/qdd (n, dof); cov (n, dof, dof) or None."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    cov: np.ndarray = None
+
+
+class JointDMPSkill:
+    """Joint DMP skill."""
+
+    def __init__(self, dmp):
+        self.dmp = dmp
+        self.duration, self.dt = dmp.tau, dmp.dt
+
+    def start_goal(self):
+        return self.dmp.y0, self.dmp.goal
+
+    def generate(self, start=None, goal=None, duration=None, dt=None):
+        t, q, qd, qdd = self.dmp.rollout(start, goal, duration, dt)
+        return Trajectory(t, q, qd, qdd)
+
+    def to_arrays(self):
+        return self.dmp.to_arrays()
+
+    @classmethod
+    def from_arrays(cls, a):
+        return cls(DMP.from_arrays(a))
+
+
+class CartesianDMPSkill:
+    """Cartesian DMP skill; ``q_start``/``q_goal`` (6,) are the demo's joint ends (IK seeds/defaults)."""
+
+    def __init__(self, dmp, q_start, q_goal):
+        self.dmp, self.q_start, self.q_goal = dmp, np.asarray(q_start, float), np.asarray(q_goal, float)
+        self.duration, self.dt = dmp.position.tau, dmp.position.dt
+
+    def start_goal(self):
+        return self.q_start, self.q_goal
+
+    def generate(self, start=None, goal=None, duration=None, dt=None):
+        q_start = self.q_start if start is None else np.asarray(start, float)
+        pose_start = None if start is None else ur5e.flange_pose(q_start)
+        pose_goal = None if goal is None else ur5e.flange_pose(goal)
+        t, p, quat = self.dmp.rollout(pose_start, pose_goal, duration, dt)
+        q = ik_along(p, quat, q_start)
+        return Trajectory(t, q, *_derivatives(t, q))
+
+    def to_arrays(self):
+        a = self.dmp.to_arrays()
+        a.update(q_start=self.q_start, q_goal=self.q_goal)
+        return a
+
+    @classmethod
+    def from_arrays(cls, a):
+        return cls(CartesianDMP.from_arrays(a), _check(a, 'q_start', 1, (6,)), _check(a, 'q_goal', 1, (6,)))
+
+
+class GMRSkill:
+    """GMR skill over phase. ``space`` 'joint' (outputs q) or 'cartesian' (position + rotvec about ``q_ref``)."""
+
+    def __init__(self, gmm, duration, dt, space='joint', quat_ref=None, q_start=None):
+        self.gmm, self.duration, self.dt, self.space = gmm, float(duration), float(dt), space
+        self.quat_ref = None if quat_ref is None else np.asarray(quat_ref, float)
+        self.q_start = None if q_start is None else np.asarray(q_start, float)
+        self.gmr = GMR(gmm, inputs=(0,))
+
+    def _pose(self, y):
+        quat = (Rotation.from_rotvec(y[:, 3:]) * Rotation.from_quat(self.quat_ref)).as_quat()
+        return y[:, :3], continuous_quaternions(quat)
+
+    def _to_y(self, q):
+        p, quat = ur5e.flange_pose(q)
+        return np.concatenate([p, (Rotation.from_quat(quat) * Rotation.from_quat(self.quat_ref).inv()).as_rotvec()])
+
+    def start_goal(self):
+        if self.space == 'joint':
+            ends = self.gmr.predict(np.array([0.0, 1.0]), covariance=False)
+            return ends[0], ends[1]
+        return self.q_start, None
+
+    def generate(self, start=None, goal=None, duration=None, dt=None):
+        duration = self.duration if duration is None else float(duration)
+        dt = self.dt if dt is None else float(dt)
+        t = _grid(duration, dt)
+        s = t / duration
+        mean, cov = self.gmr.predict(s)
+        # Offsets in the output space (joints, or pose coordinates for cartesian skills).
+        ends = self.gmr.predict(np.array([0.0, 1.0]), covariance=False)
+        d_start = np.zeros(mean.shape[1]) if start is None else (
+            np.asarray(start, float) if self.space == 'joint' else self._to_y(start)) - ends[0]
+        d_goal = np.zeros(mean.shape[1]) if goal is None else (
+            np.asarray(goal, float) if self.space == 'joint' else self._to_y(goal)) - ends[1]
+
+        def shifted(phase, m=None):
+            m = self.gmr.predict(phase, covariance=False) if m is None else m
+            b = min_jerk_blend(phase)[:, None]
+            return m + (1.0 - b) * d_start + b * d_goal
+
+        y = shifted(s, mean)
+        if self.space == 'joint':
+            # Central differences of the smooth map phase -> y (GMR is defined beyond [0, 1]).
+            h = 1e-3
+            yp, ym = shifted(s + h), shifted(s - h)
+            qd = (yp - ym) / (2.0 * h * duration)
+            qdd = (yp - 2.0 * y + ym) / (h * duration) ** 2
+            return Trajectory(t, y, qd, qdd, cov)
+        p, quat = self._pose(y)
+        q_seed = self.q_start if start is None else np.asarray(start, float)
+        q = ik_along(p, quat, q_seed)
+        Jp = np.stack([np.linalg.pinv(ur5e.jacobian(qk), rcond=1e-6) for qk in q])
+        cov_q = Jp @ cov @ Jp.transpose(0, 2, 1)
+        return Trajectory(t, q, *_derivatives(t, q), cov_q)
+
+    def to_arrays(self):
+        a = self.gmm.to_arrays()
+        a['params'] = np.array([self.duration, self.dt])
+        if self.space == 'cartesian':
+            a.update(quat_ref=self.quat_ref, q_start=self.q_start)
+        return a
+
+    @classmethod
+    def from_arrays(cls, a, space='joint'):
+        gmm = GMM.from_arrays(a)
+        p = _check(a, 'params', 1, (2,))
+        if p[0] <= 0 or p[1] <= 0:
+            raise ValueError('duration and dt must be positive')
+        if space == 'cartesian':
+            if gmm.means.shape[1] != 7:
+                raise ValueError('a cartesian GMR needs 7 columns (phase, position, rotation vector)')
+            return cls(gmm, p[0], p[1], space, _check(a, 'quat_ref', 1, (4,)), _check(a, 'q_start', 1, (6,)))
+        return cls(gmm, p[0], p[1], space)
+
+
+def model_from_arrays(method, space, arrays):
+    """Rebuild a stored model; raises ValueError when the arrays do not form one."""
+    if method == 'dmp':
+        return JointDMPSkill.from_arrays(arrays) if space == 'joint' else CartesianDMPSkill.from_arrays(arrays)
+    if method == 'gmr':
+        return GMRSkill.from_arrays(arrays, space)
+    raise ValueError(f'unknown method {method!r}')
