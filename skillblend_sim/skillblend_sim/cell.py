@@ -65,7 +65,7 @@ TABLE_X = (-0.75, 0.45)
 TABLE_Y = (-0.90, 0.30)
 
 #: Object A's entrance centre [m] before any offset, and its insertion direction.
-OBJECT_A_ENTRANCE = np.array([0.22, -0.74, 0.06])
+OBJECT_A_ENTRANCE = np.array([0.22, -0.74, 0.14])
 OBJECT_A_DIRECTION = np.array([0.0, -1.0, 0.0])
 
 

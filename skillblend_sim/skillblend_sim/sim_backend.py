@@ -25,7 +25,6 @@ import time
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from skillblend_driver import ur5e
 from skillblend_driver.robot_interface import RobotBackend, RobotState
@@ -77,6 +76,8 @@ class SimBackend(RobotBackend):
         self._tool_mass = m.body_subtreemass[self._tool_root]
         self._tool_body = m.body(scene.TOOL_BODY).id
         self._peg_qadr = m.jnt_qposadr[m.joint('peg_free').id]
+        self._qdd_full = np.zeros(m.nv)
+        self._force_full = np.zeros(m.nv)
         self._rng = np.random.default_rng(seed)
         self._seed = seed
         self.ft_noise = float(ft_noise)
@@ -132,7 +133,9 @@ class SimBackend(RobotBackend):
         """Current :class:`RobotState` (sim time; the wrench lags the state by one step)."""
         d = self.data
         position = d.site_xpos[self._flange].copy()
-        quaternion = Rotation.from_matrix(d.site_xmat[self._flange].reshape(3, 3)).as_quat()
+        wxyz = np.empty(4)
+        mujoco.mju_mat2Quat(wxyz, d.site_xmat[self._flange])
+        quaternion = np.roll(wxyz, -1)
         opening = 1.0 - d.qpos[self._gripper_qadr] / _GRIPPER_TRAVEL
         return RobotState(time=float(d.time), q=d.qpos[self._qadr].copy(), qd=d.qvel[self._vadr].copy(),
                           tcp_position=position, tcp_quaternion=quaternion, wrench=self.wrench(),
@@ -192,9 +195,8 @@ class SimBackend(RobotBackend):
         d, m = self.data, self.model
         d.ctrl[self._act] = self._q_ref + self._kv / self._kp * self._qd_ref
         # Inertial feed-forward M(q) qdd_ref on the arm's dofs (the peg's and gripper's stay 0).
-        qdd = np.zeros(m.nv)
+        qdd, force = self._qdd_full, self._force_full
         qdd[self._vadr] = self._qdd_ref
-        force = np.zeros(m.nv)
         mujoco.mj_mulM(m, d, force, qdd)
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._vadr] = force[self._vadr]

@@ -1,0 +1,44 @@
+"""Offscreen rendering of the cell to PNG (skipped where no GL context can be made)."""
+import matplotlib.image
+import numpy as np
+import pytest
+
+from skillblend_sim import cell, render, scene
+
+
+@pytest.fixture(scope='module')
+def renderer():
+    try:
+        r = render.Renderer(scene.build_model(), width=320, height=240)
+    except render.RenderingUnavailableError as error:
+        pytest.skip(f'no offscreen GL: {error}')
+    yield r
+    r.close()
+
+
+def test_render_writes_a_non_blank_png(renderer, tmp_path):
+    model = scene.build_model()
+    data = render.state_data(model, cell.TASK['at_b'])
+    path = tmp_path / 'frame.png'
+    image = renderer.save_png(path, data, camera='overview')
+    assert image.shape == (240, 320, 3)
+    loaded = matplotlib.image.imread(path)
+    assert loaded.shape[:2] == (240, 320)
+    # Not blank: many distinct colours and real contrast.
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 100
+    assert image.std() > 10
+
+
+def test_frames_differ_with_the_state(renderer):
+    model = scene.build_model()
+    a = renderer.render(render.state_data(model, cell.TASK['home']), camera='side')
+    b = renderer.render(render.state_data(model, cell.TASK['inserted_a'],
+                                          peg_position=[0.22, -0.785, 0.06],
+                                          peg_quaternion=cell.CellGeometry().object_a.quaternion),
+                        camera='side')
+    assert np.abs(a.astype(int) - b.astype(int)).mean() > 2
+
+
+def test_unknown_camera_is_a_clear_error(renderer):
+    with pytest.raises(ValueError, match='unknown camera'):
+        renderer.render(render.state_data(scene.build_model(), cell.TASK['home']), camera='nope')
