@@ -7,9 +7,9 @@ watchdog holds the arm). A safety trip (force/torque limit) disables, sends a ze
 calls ``/driver/stop``.
 """
 import numpy as np
-from rclpy.node import Node
-from rcl_interfaces.msg import ParameterDescriptor
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
 from skillblend_admittance import admittance

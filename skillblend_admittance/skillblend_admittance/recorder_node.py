@@ -7,15 +7,15 @@ takes the next free number) and ``/recorder/stop`` (StopRecording). Messages are
 import pathlib
 import threading
 
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rcl_interfaces.msg import ParameterDescriptor
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from sensor_msgs.msg import JointState
-from skillblend_msgs.srv import StartRecording, StopRecording
 
 from skillblend_admittance import bag_recorder
 from skillblend_driver.node_main import spin_node
+from skillblend_msgs.srv import StartRecording, StopRecording
 
 MSG_CLASSES = {
     'sensor_msgs/msg/JointState': JointState,

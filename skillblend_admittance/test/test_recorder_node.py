@@ -9,12 +9,12 @@ import pytest
 import rclpy
 import yaml
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from ros_testing import call_service, wait_for_service
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
-from skillblend_msgs.srv import StartRecording, StopRecording
 
-from ros_testing import call_service, wait_for_service
+from skillblend_msgs.srv import StartRecording, StopRecording
 
 pytestmark = pytest.mark.integration
 TOPICS = {'/joint_states': JointState, '/tcp_pose': PoseStamped, '/wrench': WrenchStamped,

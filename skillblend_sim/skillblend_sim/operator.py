@@ -242,7 +242,8 @@ class Operator:
                  + k.feedforward_mass * at)
         magnitude = np.linalg.norm(force)
         if magnitude > 1e-12:
-            force = force + k.feedforward_dead_band * (1.0 - np.exp(-magnitude / k.feedforward_force)) * force / magnitude
+            push = k.feedforward_dead_band * (1.0 - np.exp(-magnitude / k.feedforward_force))
+            force = force * (1.0 + push / magnitude)
         error = (Rotation.from_quat(qt) * Rotation.from_quat(q).inv()).as_rotvec()
         torque = k.rot_stiffness * error + k.rot_damping * (wt - self.angular_velocity)
         v = self.plan.variation

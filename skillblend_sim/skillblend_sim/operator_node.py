@@ -1,0 +1,181 @@
+"""Node ``operator``: a simulated person who hand-guides the arm along a named skill path.
+
+Service ``/operator/teach_demo`` (skillblend_msgs/TeachDemo): reads ``/tcp_pose`` and publishes
+``/sim/external_wrench`` (WrenchStamped, base frame, applied at the simulated flange, so the F/T
+sensor measures it) at ``rate`` Hz until the hand lets go at the path's end. The arm moves only
+through whatever turns the measured wrench into motion (the ``admittance`` node); the operator
+never commands the arm. Paths come from :func:`skillblend_sim.cell.skill_paths`.
+"""
+import threading
+import time
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+
+from skillblend_driver import conversions
+from skillblend_driver.node_main import spin_node
+from skillblend_msgs.srv import TeachDemo
+from skillblend_sim import cell
+from skillblend_sim import operator as op
+
+HAND = (
+    ('hand.stiffness', 400.0, 'K of the pull toward the moving target [N/m]'),
+    ('hand.damping', 60.0, 'D of the pull [N s/m]'),
+    ('hand.feedforward_damping', 25.0, 'damping the person feels and pushes against [N s/m]'),
+    ('hand.feedforward_dead_band', 2.5, 'extra push through the F/T dead band [N]'),
+    ('hand.feedforward_mass', 10.0, 'mass the person feels [kg]'),
+    ('hand.feedforward_force', 0.2, 'force over which the dead-band push fades in [N]'),
+    ('hand.rot_stiffness', 5.0, 'orientation pull [N m/rad]'),
+    ('hand.rot_damping', 0.5, 'orientation damping [N m s/rad]'),
+    ('hand.max_force', 40.0, 'largest force the hand applies [N]'),
+    ('hand.max_torque', 3.0, 'largest torque the hand applies [N m]'),
+    ('hand.settle_time', 1.0, 'longest hold at the path end before letting go [s]'),
+    ('hand.settle_tolerance', 0.002, 'let go once this close to the end [m]'),
+    ('hand.velocity_cutoff', 20.0, 'low-pass cutoff on the measured flange velocity [Hz]'),
+)
+VARIATION = (
+    ('variation.speed_min', 0.85, 'slowest speed factor'),
+    ('variation.speed_max', 1.15, 'fastest speed factor'),
+    ('variation.max_offset', 0.002, 'largest lateral offset at mid-path [m]'),
+    ('variation.max_pauses', 2, 'most hesitation pauses per demo'),
+    ('variation.pause_min', 0.2, 'shortest pause [s]'),
+    ('variation.pause_max', 0.6, 'longest pause [s]'),
+    ('variation.noise_force', 0.3, 'white noise on the applied force, std [N]'),
+    ('variation.noise_torque', 0.005, 'white noise on the applied torque, std [N m]'),
+)
+
+
+class OperatorNode(Node):
+    def __init__(self):
+        super().__init__('operator')
+        self.declare_parameter('rate', 250.0, ParameterDescriptor(description='wrench publication rate [Hz]'))
+        self.declare_parameter('start_tolerance', 0.02, ParameterDescriptor(
+            description='the flange must be this close to the path start to begin [m]'))
+        self.declare_parameter('pose_timeout', 0.2, ParameterDescriptor(
+            description='abort the demo if /tcp_pose is older than this [s]'))
+        self.declare_parameter('object_a_offset', [0.0, 0.0, 0.0], ParameterDescriptor(
+            description='translation of object A from its nominal place [m] (moves the A paths)'))
+        self.declare_parameter('path_points', 200, ParameterDescriptor(description='waypoints per path'))
+        for name, default in op.NOMINAL_DURATIONS.items():
+            self.declare_parameter(f'durations.{name}', default, ParameterDescriptor(
+                description=f'nominal duration of path {name} [s]'))
+        for name, default, description in HAND + VARIATION:
+            self.declare_parameter(name, default, ParameterDescriptor(description=description))
+        self.rate = float(self.get_parameter('rate').value)
+        if not self.rate > 0:
+            raise ValueError(f'parameter rate must be positive, got {self.rate}')
+        self.start_tolerance = float(self.get_parameter('start_tolerance').value)
+        self.pose_timeout = float(self.get_parameter('pose_timeout').value)
+        geometry = cell.CellGeometry(object_a_offset=tuple(self.get_parameter('object_a_offset').value))
+        self.paths = cell.skill_paths(geometry, n=int(self.get_parameter('path_points').value))
+        self.durations = {n: float(self.get_parameter(f'durations.{n}').value) for n in op.NOMINAL_DURATIONS}
+        self.hand = op.OperatorParams(**{n.split('.', 1)[1]: self.get_parameter(n).value for n, _, _ in HAND})
+        self.variation = {n.split('.', 1)[1]: self.get_parameter(n).value for n, _, _ in VARIATION}
+
+        self._pose_lock = threading.Lock()
+        self._pose = None  # (monotonic time, position, quaternion)
+        self._busy = threading.Lock()
+        self.wrench_pub = self.create_publisher(WrenchStamped, '/sim/external_wrench', 10)
+        self.create_subscription(PoseStamped, '/tcp_pose', self.on_pose, 10,
+                                 callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(TeachDemo, '~/teach_demo', self.on_teach, callback_group=MutuallyExclusiveCallbackGroup())
+
+    def on_pose(self, msg):
+        p, q = conversions.pose_to_arrays(msg)
+        with self._pose_lock:
+            self._pose = (time.monotonic(), p, q)
+
+    def latest_pose(self):
+        with self._pose_lock:
+            return self._pose
+
+    def _publish(self, wrench):
+        self.wrench_pub.publish(conversions.array_to_wrench(wrench, self.get_clock().now().to_msg()))
+
+    def on_teach(self, request, response):
+        response.success = False
+        if request.path not in self.paths:
+            response.message = f'unknown path {request.path!r}: known paths are {sorted(self.paths)}'
+            return response
+        if not (request.speed_scale >= 0 and np.isfinite(request.speed_scale)):
+            response.message = f'speed_scale must be >= 0 (0 = nominal), got {request.speed_scale}'
+            return response
+        if not self._busy.acquire(blocking=False):
+            response.message = 'already teaching a demo'
+            return response
+        try:
+            return self._teach(request, response)
+        finally:
+            self._publish(np.zeros(6))
+            self._busy.release()
+
+    def _teach(self, request, response):
+        positions, quaternions = self.paths[request.path]
+        deadline = time.monotonic() + 2.0
+        while (pose := self.latest_pose()) is None or time.monotonic() - pose[0] > self.pose_timeout:
+            if time.monotonic() > deadline:
+                response.message = 'no recent /tcp_pose (is the driver running?)'
+                return response
+            time.sleep(0.01)
+        gap = float(np.linalg.norm(pose[1] - positions[0]))
+        if gap > self.start_tolerance:
+            response.message = (f'the flange is {gap * 1000:.1f} mm from the start of path {request.path} '
+                                f'(tolerance {self.start_tolerance * 1000:.1f} mm): move the arm there first')
+            return response
+        rng = np.random.default_rng(request.seed)
+        v = self.variation
+        if request.variation:
+            variation = op.draw_variation(
+                rng, positions[-1] - positions[0], speed_range=(v['speed_min'], v['speed_max']),
+                max_offset=v['max_offset'], max_pauses=int(v['max_pauses']),
+                pause_duration=(v['pause_min'], v['pause_max']), noise_force=v['noise_force'],
+                noise_torque=v['noise_torque'])
+        else:
+            variation = op.Variation()
+        if request.speed_scale > 0:
+            variation.speed_factor *= request.speed_scale
+        plan = op.GuidePlan(positions, quaternions, self.durations[request.path], variation)
+        hand = op.Operator(plan, self.hand, rng)
+        period = 1.0 / self.rate
+        limit = plan.duration + self.hand.settle_time + 2.0
+        measured_p, measured_q = [], []
+        t0 = time.monotonic()
+        next_tick = t0
+        while not hand.done:
+            now = time.monotonic()
+            pose = self.latest_pose()
+            if now - pose[0] > self.pose_timeout:
+                response.message = f'/tcp_pose stopped for {now - pose[0]:.2f} s: demo aborted, hand released'
+                return response
+            t = now - t0
+            if t > limit:
+                response.message = f'the arm did not follow: demo aborted after {t:.1f} s'
+                return response
+            measured_p.append(pose[1])
+            measured_q.append(pose[2])
+            self._publish(hand.step(t, pose[1], pose[2]))
+            next_tick += period
+            time.sleep(max(0.0, next_tick - time.monotonic()))
+        response.duration = float(hand.released_at)
+        response.max_path_error, response.rms_path_error, response.max_orientation_error = op.path_errors(
+            np.array(measured_p), np.array(measured_q), positions, quaternions)
+        response.final_position_error = float(np.linalg.norm(measured_p[-1] - positions[-1]))
+        response.success = True
+        response.message = (f'taught {request.path} (seed {request.seed}) in {response.duration:.2f} s: path error '
+                            f'max {response.max_path_error * 1000:.1f} mm, rms {response.rms_path_error * 1000:.1f} mm')
+        self.get_logger().info(response.message)
+        return response
+
+    def shutdown(self):
+        self._publish(np.zeros(6))
+
+
+def main(args=None):
+    return spin_node(OperatorNode, args, threads=3)
+
+
+if __name__ == '__main__':
+    main()
