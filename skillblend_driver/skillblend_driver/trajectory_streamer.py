@@ -3,6 +3,10 @@
 The driver's control loop asks for the next setpoint each period and reports the measured
 joint positions back; the streamer keeps the time, the progress and the tracking error
 (measured vs. the setpoint for the same instant).
+
+A trajectory may start up to the start tolerance away from where the arm is: that offset is
+faded out with a half-cosine over ``blend_time`` instead of being jumped (servoJ would try to
+close it in one period).
 """
 import numpy as np
 
@@ -19,12 +23,16 @@ class TrajectoryStreamer:
         Measured joint positions [rad] when streaming starts.
     period : float
         Control period [s].
+    blend_time : float
+        Time over which a start offset is faded out [s] (at most the duration).
     """
 
-    def __init__(self, trajectory, start_q, period):
+    def __init__(self, trajectory, start_q, period, blend_time=0.5):
         self.interpolator = JointInterpolator(trajectory.t, trajectory.q, trajectory.qd, trajectory.qdd,
                                               start_q=start_q)
         self.period = float(period)
+        self.offset = np.asarray(start_q, dtype=float) - self.interpolator(0.0)[0]
+        self.blend_time = min(float(blend_time), self.interpolator.duration)
         self.steps = 0
         self.tracking_error = 0.0
         self.max_tracking_error = 0.0
@@ -58,7 +66,7 @@ class TrajectoryStreamer:
         error : float
             Max over joints of |setpoint - measured| [rad] at this instant.
         """
-        desired, _ = self.interpolator(min(self.time, self.duration))
+        desired = self.setpoint(self.time)
         self.tracking_error = float(np.max(np.abs(desired - np.asarray(q, dtype=float))))
         self.max_tracking_error = max(self.max_tracking_error, self.tracking_error)
         return self.tracking_error
@@ -66,5 +74,11 @@ class TrajectoryStreamer:
     def next_setpoint(self):
         """Advance one period and return the setpoint positions [rad], shape (6,), for that time."""
         self.steps += 1
-        q, _ = self.interpolator(min(self.time, self.duration))
+        return self.setpoint(self.time)
+
+    def setpoint(self, time):
+        """Commanded positions [rad], shape (6,), at ``time`` [s] from start (offset faded out)."""
+        q, _ = self.interpolator(min(time, self.duration))
+        if time < self.blend_time:
+            q = q + self.offset * 0.5 * (1.0 + np.cos(np.pi * time / self.blend_time))
         return q

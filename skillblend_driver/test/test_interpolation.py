@@ -64,3 +64,15 @@ def test_streamer_steps_at_the_period_and_measures_tracking_error():
     np.testing.assert_allclose(setpoints[-1], 0.1)
     assert streamer.progress == 1.0
     np.testing.assert_allclose(streamer.max_tracking_error, 0.001, atol=1e-12)
+
+
+def test_start_offset_is_faded_out_smoothly():
+    t = np.array([0.0, 2.0])
+    q = np.zeros((2, 6))
+    start = np.full(6, 0.04)
+    streamer = TrajectoryStreamer(CheckedTrajectory(t=t, q=q), start_q=start, period=0.002, blend_time=0.5)
+    np.testing.assert_allclose(streamer.setpoint(0.0), start)
+    np.testing.assert_allclose(streamer.setpoint(0.25), 0.02)  # half-cosine midpoint
+    np.testing.assert_allclose(streamer.setpoint(0.5), 0.0, atol=1e-15)
+    steps = np.array([streamer.next_setpoint() for _ in range(300)])
+    assert np.abs(np.diff(steps, axis=0)).max() < 0.04 * np.pi / 2 / 0.5 * 0.002 * 1.01

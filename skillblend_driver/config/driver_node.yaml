@@ -1,0 +1,37 @@
+# Node `driver` (skillblend_driver): the UR5e over the MuJoCo cell (sim) or ur_rtde (the real arm).
+# Only start_tolerance, twist.acceleration and sim.real_time can change at run time.
+driver:
+  ros__parameters:
+    backend: sim                # "sim" (MuJoCo, skillblend_sim) | "rtde" (ur_rtde, the real arm)
+    robot_ip: ""                # UR controller IP address or hostname (rtde only; the only address used)
+    control_rate: 500.0         # [Hz] control loop / RTDE frequency (the sim always steps 2 ms)
+    start_tolerance: 0.05       # [rad] max |first trajectory point - current joint state| per joint
+    watchdog_timeout: 0.05      # [s] twist commands older than this stop the arm
+    feedback_rate: 25.0         # [Hz] ExecuteTrajectory feedback
+    publish_rate: 500.0         # [Hz] max wall-clock rate of /joint_states, /tcp_pose, /wrench in sim fast mode
+    twist:
+      acceleration: 0.5         # [m/s^2] speedL acceleration
+      max_linear_speed: 0.5     # [m/s] faster /cmd_twist is scaled down
+      max_angular_speed: 1.5    # [rad/s] faster /cmd_twist is scaled down
+    rtde:
+      lookahead_time: 0.1       # [s] servoJ lookahead, 0.03 ... 0.2
+      gain: 300.0               # [-] servoJ proportional gain, 100 ... 2000
+      connect_timeout: 2.0      # [s] connection timeout (probes and each interface)
+      reconnect_interval: 2.0   # [s] between reconnection attempts
+      payload_mass: -1.0        # [kg] set on connect; negative = keep the controller's setting
+      payload_cog: [0.0, 0.0, 0.0]  # [m] payload centre of gravity from the flange
+      watchdog_frequency: 10.0  # [Hz] robot-side RTDE watchdog minimum kick rate; 0 = off
+      stop_deceleration: 2.0    # [m/s^2] servoStop / speedStop deceleration
+      gripper:
+        enabled: false          # Robotiq 2F-85 through its URCap socket server on robot_ip
+        port: 63352             # URCap socket port
+        timeout: 1.0            # [s] per gripper command
+        speed: 255              # [-] speed register 0 ... 255
+        force: 100              # [-] force register 0 ... 255
+    sim:
+      real_time: true           # true: 500 Hz wall-clock pace; false: as fast as possible
+      object_a_offset: [0.0, 0.0, 0.0]  # [m] translation of object A from its nominal place
+      external_wrench_timeout: 0.05     # [s] /sim/external_wrench older than this is removed
+      object_rate: 30.0         # [Hz] /sim/peg_pose, /sim/object_a_pose, /sim/object_b_pose
+      ft_noise: 0.0             # [N] F/T force noise std (torque: x 0.01 m)
+      seed: 0                   # [-] F/T noise seed

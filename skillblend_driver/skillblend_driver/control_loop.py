@@ -1,0 +1,372 @@
+"""The driver's control loop, ROS-free: one thread owns the backend and runs at its period.
+
+Each cycle: read the state, hand it to ``on_state`` (the node publishes it), then send at most one
+command: the active trajectory's next servoJ setpoint, the active twist (speedL), or hold. Other
+threads (ROS callbacks) only post requests through the thread-safe methods; the backend is only
+ever touched from the loop thread (except ``set_gripper``, see :meth:`ControlLoop.set_gripper`).
+
+Faults (connection lost, protective stop) abort the running trajectory with a message and block
+all commands; with a backend that has ``reconnect()`` the loop retries every
+``reconnect_interval`` seconds.
+"""
+import dataclasses
+import threading
+import time
+
+import numpy as np
+
+from skillblend_driver.trajectory_streamer import TrajectoryStreamer
+from skillblend_driver.watchdog import CommandWatchdog
+
+
+@dataclasses.dataclass
+class LoopOptions:
+    """Options of :class:`ControlLoop`.
+
+    Attributes
+    ----------
+    watchdog_timeout : float
+        Twist commands older than this stop the arm [s].
+    twist_acceleration : float
+        speedL acceleration [m/s^2].
+    external_wrench_timeout : float
+        A simulated external wrench older than this is removed [s].
+    object_rate : float
+        Rate of ``on_objects`` calls [Hz] (wall clock), 0 = never.
+    reconnect_interval : float
+        Seconds between connection attempts while disconnected.
+    """
+
+    watchdog_timeout: float = 0.05
+    twist_acceleration: float = 0.5
+    external_wrench_timeout: float = 0.05
+    object_rate: float = 30.0
+    reconnect_interval: float = 2.0
+
+
+class TrajectoryJob:
+    """One trajectory execution, shared between the action callback and the loop.
+
+    Parameters
+    ----------
+    trajectory : skillblend_driver.trajectory_check.CheckedTrajectory
+    """
+
+    def __init__(self, trajectory):
+        self.trajectory = trajectory
+        self.streamer = None
+        self.status = 'pending'  # running, succeeded, aborted, canceled
+        self.message = ''
+        self.done = threading.Event()
+        self.cancel_requested = False
+        self.executed_t, self.executed_q, self.executed_qd = [], [], []
+
+    def feedback(self):
+        """(progress 0..1, time_from_start [s], tracking_error [rad]) of the last cycle."""
+        s = self.streamer
+        if s is None:
+            return 0.0, 0.0, 0.0
+        return s.progress, min(s.time, s.duration), s.tracking_error
+
+    @property
+    def max_tracking_error(self):
+        return 0.0 if self.streamer is None else self.streamer.max_tracking_error
+
+    def executed(self):
+        """Measured ``(t, q, qd)`` at every control step: shapes (m,), (m, 6), (m, 6)."""
+        return (np.array(self.executed_t), np.array(self.executed_q).reshape(-1, 6),
+                np.array(self.executed_qd).reshape(-1, 6))
+
+    def _finish(self, status, message):
+        self.status, self.message = status, message
+        self.done.set()
+
+
+class ControlLoop:
+    """Runs ``backend`` at its period in a dedicated thread.
+
+    Parameters
+    ----------
+    backend : skillblend_driver.robot_interface.RobotBackend
+    options : LoopOptions
+    on_state : callable(RobotState), optional
+        Called every cycle from the loop thread (keep it short).
+    on_objects : callable(dict), optional
+        Called at ``options.object_rate`` with ``backend.object_poses()`` (sim only).
+    log : callable(level: str, message: str), optional
+    """
+
+    def __init__(self, backend, options=None, on_state=None, on_objects=None, log=None):
+        self.backend = backend
+        self.options = options or LoopOptions()
+        self.on_state = on_state
+        self.on_objects = on_objects if hasattr(backend, 'object_poses') else None
+        self._log = log or (lambda level, message: None)
+        self._lock = threading.Lock()
+        self._job = None
+        self._twist = None
+        self._watchdog = CommandWatchdog(self.options.watchdog_timeout)
+        self._requests = []
+        self._wrench = None
+        self._wrench_time = None
+        self._wrench_applied = False
+        self._state = None
+        self._running = threading.Event()
+        self._thread = None
+        self._connected = False
+        self._next_connect = 0.0
+        self._next_objects = 0.0
+        self.cycles = 0
+        self.fault = 'not connected yet'
+
+    # -- thread-safe API (any thread) ---------------------------------------------------------
+    @property
+    def state(self):
+        """The latest RobotState, or None before the first cycle."""
+        return self._state
+
+    def start(self):
+        self._running.set()
+        self._thread = threading.Thread(target=self._run, name='driver control loop', daemon=True)
+        self._thread.start()
+
+    def shutdown(self, timeout=5.0):
+        """Stop the loop, abort what runs, stop the arm and disconnect."""
+        self._running.clear()
+        if self._thread is not None:
+            self._thread.join(timeout)
+        with self._lock:
+            job, self._job = self._job, None
+        if job is not None:
+            job._finish('aborted', 'the driver is shutting down')
+        try:
+            self.backend.stop()
+        finally:
+            self.backend.disconnect()
+
+    def submit(self, job):
+        """Queue ``job`` for execution; return '' or the reason it cannot run now."""
+        with self._lock:
+            if self.fault is not None:
+                return f'cannot execute: {self.fault}'
+            if self._job is not None and not self._job.done.is_set():
+                return 'another trajectory is executing; cancel it or wait for it to finish'
+            self._job = job
+            self._twist = None
+            self._watchdog.disarm()
+        return ''
+
+    def cancel(self, job):
+        """Ask the loop to stop ``job`` now (it ends as 'canceled')."""
+        job.cancel_requested = True
+
+    def command_twist(self, twist):
+        """A twist [m/s, rad/s], shape (6,), for speedL; return '' or why it is ignored."""
+        with self._lock:
+            if self.fault is not None:
+                return f'twist ignored: {self.fault}'
+            if self._job is not None and not self._job.done.is_set():
+                return 'twist ignored while a trajectory executes'
+            self._twist = np.asarray(twist, dtype=float).copy()
+            self._watchdog.kick()
+        return ''
+
+    def set_external_wrench(self, wrench):
+        """Sim: the wrench [N, N m], shape (6,), to apply at the flange until it goes stale."""
+        with self._lock:
+            self._wrench = np.asarray(wrench, dtype=float).copy()
+            self._wrench_time = time.monotonic()
+
+    def call(self, function, timeout=2.0):
+        """Run ``function(backend)`` in the loop thread at the start of a cycle; return its result.
+
+        Raises what ``function`` raised, or TimeoutError when the loop does not get to it.
+        """
+        request = {'function': function, 'done': threading.Event()}
+        with self._lock:
+            self._requests.append(request)
+        if not request['done'].wait(timeout):
+            with self._lock:
+                if request in self._requests:
+                    self._requests.remove(request)
+            raise TimeoutError(f'the control loop did not run the request within {timeout} s')
+        if 'error' in request:
+            raise request['error']
+        return request.get('value')
+
+    def stop(self, reason='stopped by /driver/stop', timeout=2.0):
+        """Stop any motion now: abort the trajectory, drop the twist, backend.stop()."""
+        def do_stop(backend):
+            self._abort_job('aborted', reason)
+            with self._lock:
+                self._twist = None
+                self._watchdog.disarm()
+            backend.stop()
+        return self.call(do_stop, timeout)
+
+    def set_gripper(self, position):
+        """Move the gripper; runs in the caller's thread.
+
+        The RTDE gripper talks over its own socket (a few ms per command, too slow for the
+        2 ms loop) and the sim's only stores the target, so neither touches the loop's state.
+        """
+        self.backend.set_gripper(position)
+
+    # -- loop thread -------------------------------------------------------------------------
+    def _run(self):
+        while self._running.is_set():
+            if not self._connected:
+                self._try_connect()
+                continue
+            try:
+                self.run_cycle()
+            except Exception as exc:  # the loop must survive any backend error
+                self._abort_job('aborted', f'driver error: {exc}')
+                with self._lock:
+                    self._twist = None
+                self._log('error', f'control cycle failed: {exc!r}')
+                try:
+                    self.backend.stop()
+                    self.backend.wait_period()
+                except Exception:  # noqa: BLE001 the backend is broken; retry next cycle
+                    time.sleep(0.01)
+
+    def _try_connect(self):
+        now = time.monotonic()
+        if now < self._next_connect:
+            time.sleep(min(0.05, self._next_connect - now))
+            return
+        self._next_connect = now + self.options.reconnect_interval
+        try:
+            self.backend.connect()
+        except ConnectionError as exc:
+            self.fault = f'not connected: {exc}'
+            self._log('error', f'{exc}; retrying every {self.options.reconnect_interval} s')
+            return
+        self._connected = True
+        self._log('info', 'backend connected')
+
+    def _abort_job(self, status, message):
+        with self._lock:
+            job = self._job
+            self._job = None
+        if job is not None and not job.done.is_set():
+            job._finish(status, message)
+
+    def _serve_requests(self):
+        with self._lock:
+            requests, self._requests = self._requests, []
+        for request in requests:
+            try:
+                request['value'] = request['function'](self.backend)
+            except Exception as exc:  # handed to the caller
+                request['error'] = exc
+            request['done'].set()
+
+    def _check_fault(self, state):
+        if not state.connected:
+            return 'the connection to the robot is lost'
+        if state.protective_stop:
+            return 'the robot is in protective stop'
+        return None
+
+    def run_cycle(self):
+        """One control period (the loop thread's body; tests may call it directly)."""
+        backend = self.backend
+        state = backend.read_state()
+        self._state = state
+        self.cycles += 1
+        fault = self._check_fault(state)
+        with self._lock:
+            self.fault = fault
+        if fault is not None:
+            self._abort_job('aborted', f'aborted: {fault}; no command is sent until it is cleared')
+            with self._lock:
+                self._twist = None
+                self._watchdog.disarm()
+            self._fail_requests(fault)
+            if self.on_state is not None:
+                self.on_state(state)
+            self._reconnect_if_possible(state)
+            backend.wait_period()
+            return
+        self._serve_requests()
+        self._apply_external_wrench()
+        with self._lock:
+            job, twist = self._job, self._twist
+            expired = self._watchdog.expired()
+            if expired:
+                self._twist = twist = None
+        if job is not None:
+            self._step_job(job, state)
+        elif expired:
+            backend.stop()
+            self._log('info', 'twist commands stopped for longer than the watchdog timeout: arm stopped')
+        elif twist is not None:
+            backend.speed_l(twist, self.options.twist_acceleration)
+        else:
+            backend.hold()
+        if self.on_state is not None:
+            self.on_state(state)
+        if self.on_objects is not None and self.options.object_rate > 0:
+            now = time.monotonic()
+            if now >= self._next_objects:
+                self._next_objects = now + 1.0 / self.options.object_rate
+                self.on_objects(backend.object_poses())
+        backend.wait_period()
+
+    def _fail_requests(self, fault):
+        with self._lock:
+            requests, self._requests = self._requests, []
+        for request in requests:
+            request['error'] = RuntimeError(f'not done: {fault}')
+            request['done'].set()
+
+    def _reconnect_if_possible(self, state):
+        reconnect = getattr(self.backend, 'reconnect', None)
+        if state.connected or reconnect is None:
+            return
+        now = time.monotonic()
+        if now >= self._next_connect:
+            self._next_connect = now + self.options.reconnect_interval
+            if reconnect():
+                self._log('info', 'reconnected to the robot')
+
+    def _step_job(self, job, state):
+        if job.streamer is None:
+            job.streamer = TrajectoryStreamer(job.trajectory, state.q, self.backend.period)
+            job.status = 'running'
+        streamer = job.streamer
+        job.executed_t.append(streamer.time)
+        job.executed_q.append(np.asarray(state.q, dtype=float).copy())
+        job.executed_qd.append(np.asarray(state.qd, dtype=float).copy())
+        streamer.measure(state.q)
+        if job.cancel_requested:
+            self.backend.stop()
+            with self._lock:
+                self._job = None
+            job._finish('canceled', f'canceled at t = {streamer.time:.3f} s of {streamer.duration:.3f} s')
+            return
+        if streamer.done:
+            self.backend.hold()
+            with self._lock:
+                self._job = None
+            job._finish('succeeded', f'executed {streamer.duration:.3f} s, max tracking error '
+                                     f'{streamer.max_tracking_error:.4f} rad')
+            return
+        self.backend.servo_j(streamer.next_setpoint())
+
+    def _apply_external_wrench(self):
+        if not hasattr(self.backend, 'object_poses'):
+            return  # only the simulation takes external wrenches
+        with self._lock:
+            wrench, stamp = self._wrench, self._wrench_time
+        if wrench is None:
+            return
+        if time.monotonic() - stamp > self.options.external_wrench_timeout:
+            if self._wrench_applied:
+                self.backend.apply_external_wrench(np.zeros(6))
+                self._wrench_applied = False
+            return
+        self.backend.apply_external_wrench(wrench)
+        self._wrench_applied = True

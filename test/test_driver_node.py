@@ -1,0 +1,282 @@
+"""The driver node with the MuJoCo backend as a real process, talked to over real rclpy.
+
+Independent expectations: the trajectories are closed-form cosine moves, the TCP pose is checked
+against the DH forward kinematics of the published joint states, rejections against the UR5e
+limits, the twist direction against the commanded vector.
+"""
+import time
+
+import numpy as np
+import pytest
+from ros_testing import call_service, wait_for
+
+pytest.importorskip('skillblend_sim.sim_backend')
+
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from skillblend_driver import conversions, ur5e  # noqa: E402
+from skillblend_msgs.action import ExecuteTrajectory  # noqa: E402
+from skillblend_msgs.srv import SetGripper  # noqa: E402
+
+pytestmark = pytest.mark.integration
+
+
+class Listener:
+    """Keeps every /joint_states (with receive time) and the latest /tcp_pose and /wrench."""
+
+    def __init__(self, node):
+        self.node = node
+        self.joint_times, self.q, self.qd = [], [], []
+        self.pose = self.wrench = None
+        self.objects = {}
+        node.create_subscription(JointState, '/joint_states', self._joints, 1000)
+        node.create_subscription(PoseStamped, '/tcp_pose', self._pose, 100)
+        node.create_subscription(WrenchStamped, '/wrench', self._wrench, 100)
+        for name in ('peg', 'object_a', 'object_b'):
+            node.create_subscription(PoseStamped, f'/sim/{name}_pose',
+                                     lambda msg, name=name: self.objects.setdefault(name, []).append(msg), 100)
+
+    def _joints(self, msg):
+        self.joint_times.append(time.monotonic())
+        self.q.append(np.array(msg.position))
+        self.qd.append(np.array(msg.velocity))
+        self.names = list(msg.name)
+
+    def _pose(self, msg):
+        self.pose = msg
+
+    def _wrench(self, msg):
+        self.wrench = msg
+
+    def wait_ready(self, timeout=30.0):
+        assert wait_for(lambda: len(self.q) > 5 and self.pose is not None, self.node, timeout), \
+            'the driver published no /joint_states and /tcp_pose'
+
+    def spin(self, seconds):
+        wait_for(lambda: False, self.node, seconds)
+
+
+def start_driver(launch_node, **parameters):
+    return launch_node('skillblend_driver', 'driver', {'backend': 'sim', **parameters})
+
+
+def cosine_trajectory(q0, delta, duration, rate=50.0):
+    """q0 + delta (1 - cos(pi t / T)) / 2 with exact velocities and accelerations."""
+    t = np.linspace(0.0, duration, int(round(duration * rate)) + 1)
+    w = np.pi / duration
+    s, sd, sdd = 0.5 * (1 - np.cos(w * t)), 0.5 * w * np.sin(w * t), 0.5 * w ** 2 * np.cos(w * t)
+    delta = np.asarray(delta, dtype=float)
+    return conversions.arrays_to_joint_trajectory(t, q0 + s[:, None] * delta, sd[:, None] * delta,
+                                                  sdd[:, None] * delta)
+
+
+def execute(node, trajectory, cancel_after=None, timeout=60.0):
+    """Send a goal; return (accepted, result, status, feedback list)."""
+    client = ActionClient(node, ExecuteTrajectory, '/driver/execute_trajectory')
+    assert client.wait_for_server(timeout_sec=30.0), '/driver/execute_trajectory not offered'
+    feedback = []
+    future = client.send_goal_async(ExecuteTrajectory.Goal(trajectory=trajectory),
+                                    feedback_callback=lambda msg: feedback.append(msg.feedback))
+    assert wait_for(future.done, node, 10.0)
+    handle = future.result()
+    if not handle.accepted:
+        return False, None, None, feedback
+    result_future = handle.get_result_async()
+    if cancel_after is not None:
+        wait_for(result_future.done, node, cancel_after)
+        cancel = handle.cancel_goal_async()
+        assert wait_for(cancel.done, node, 10.0)
+    assert wait_for(result_future.done, node, timeout), 'no result'
+    response = result_future.result()
+    client.destroy()
+    return True, response.result, response.status, feedback
+
+
+def test_joint_states_at_500hz_with_consistent_tcp_pose(launch_node, ros_node):
+    start_driver(launch_node, **{'sim.real_time': True})
+    listener = Listener(ros_node)
+    listener.wait_ready()
+    listener.spin(0.5)
+    start = len(listener.joint_times)
+    listener.spin(2.0)
+    times = np.array(listener.joint_times[start:])
+    rate = (len(times) - 1) / (times[-1] - times[0])
+    assert 400 < rate < 560, f'/joint_states at {rate:.0f} Hz'
+    assert listener.names == list(ur5e.JOINT_NAMES)
+    np.testing.assert_allclose(listener.q[-1], ur5e.HOME, atol=2e-3)  # the sim starts at HOME and holds
+    position, _ = conversions.pose_to_arrays(listener.pose)
+    np.testing.assert_allclose(position, ur5e.flange_pose(listener.q[-1])[0], atol=2e-3)
+    assert listener.pose.header.frame_id == 'base'
+    assert listener.wrench is not None and listener.wrench.header.frame_id == 'base'
+    assert set(listener.objects) == {'peg', 'object_a', 'object_b'}
+    assert 15 < len(listener.objects['peg']) / 2.5 < 45  # ~30 Hz
+
+
+def test_smooth_trajectory_tracks_within_0p01_rad_and_ends_at_goal(launch_node, ros_node):
+    start_driver(launch_node, **{'sim.real_time': False})
+    listener = Listener(ros_node)
+    listener.wait_ready()
+    delta = np.array([0.4, -0.3, 0.35, 0.3, -0.4, 0.5])
+    q0 = listener.q[-1]
+    accepted, result, status, feedback = execute(ros_node, cosine_trajectory(q0, delta, 2.0))
+    assert accepted and result.success, result.message
+    assert result.max_tracking_error <= 0.01
+    t, q, qd, _ = conversions.joint_trajectory_to_arrays(result.executed)
+    # Every control step is recorded (fast mode included): 2 s at 2 ms.
+    assert 1000 <= len(t) <= 1005
+    np.testing.assert_allclose(np.diff(t), 0.002, atol=1e-6)
+    goal = q0 + delta
+    np.testing.assert_allclose(q[-1], goal, atol=0.005)
+    # The measured path follows the closed form at every recorded step.
+    s = 0.5 * (1 - np.cos(np.pi * np.clip(t, 0, 2.0) / 2.0))
+    assert np.abs(q - (q0 + s[:, None] * delta)).max() <= 0.01
+    listener.spin(0.3)
+    np.testing.assert_allclose(listener.q[-1], goal, atol=0.005)
+    assert feedback and all(0.0 <= f.progress <= 1.0 for f in feedback)
+    assert [f.progress for f in feedback] == sorted(f.progress for f in feedback)
+
+
+@pytest.mark.parametrize('change, expected', [
+    ('velocity', 'velocity limit exceeded.*shoulder_pan_joint'),
+    ('position', 'position limit exceeded: elbow_joint'),
+    ('start', 'start too far from the current joint state: wrist_3_joint'),
+    ('names', 'unknown joint names'),
+])
+def test_invalid_trajectory_rejected_and_nothing_moves(launch_node, ros_node, change, expected):
+    start_driver(launch_node, **{'sim.real_time': False})
+    listener = Listener(ros_node)
+    listener.wait_ready()
+    q0 = listener.q[-1]
+    if change == 'velocity':  # 1.5 rad in 0.5 s: peak pi/2 * 3 = 4.7 rad/s > pi
+        trajectory = cosine_trajectory(q0, [1.5, 0, 0, 0, 0, 0], 0.5)
+    elif change == 'position':  # HOME elbow pi/2 + 1.7 = 3.27 > pi
+        trajectory = cosine_trajectory(q0, [0, 0, 1.7, 0, 0, 0], 5.0)
+    elif change == 'start':
+        trajectory = cosine_trajectory(q0 + np.array([0, 0, 0, 0, 0, 0.3]), [0.1] * 6, 2.0)
+    else:
+        trajectory = cosine_trajectory(q0, [0.1] * 6, 2.0)
+        trajectory.joint_names[2] = 'elbow'
+    accepted, result, status, _ = execute(ros_node, trajectory)
+    assert accepted
+    assert not result.success
+    assert __import__('re').search(expected, result.message), result.message
+    assert len(result.executed.points) == 0
+    listener.spin(0.3)
+    assert np.abs(np.array(listener.q[-50:]) - q0).max() < 1e-3
+
+
+def test_twist_moves_tcp_in_commanded_direction_and_watchdog_stops_it(launch_node, ros_node):
+    start_driver(launch_node, **{'sim.real_time': True})
+    listener = Listener(ros_node)
+    listener.wait_ready()
+    start, _ = conversions.pose_to_arrays(listener.pose)
+    pub = ros_node.create_publisher(TwistStamped, '/cmd_twist', 10)
+    direction = np.array([0.6, 0.0, -0.8])
+    speed = 0.05
+    deadline = time.monotonic() + 1.0
+    while time.monotonic() < deadline:
+        pub.publish(conversions.array_to_twist(np.concatenate([speed * direction, np.zeros(3)]), frame_id='base'))
+        listener.spin(0.01)
+    last_command = time.monotonic()
+    moving, _ = conversions.pose_to_arrays(listener.pose)
+    n_before = len(listener.joint_times)
+    listener.spin(0.5)
+    end, _ = conversions.pose_to_arrays(listener.pose)
+    moved = end - start
+    # 1 s at 0.05 m/s minus the 0.1 s ramp (0.5 m/s^2): ~0.047 m along the commanded direction.
+    assert 0.035 < moved @ direction < 0.06
+    assert np.linalg.norm(moved - (moved @ direction) * direction) < 0.005
+    # After the last command the arm stops within the watchdog time (+ the deceleration).
+    times = np.array(listener.joint_times[n_before:])
+    speed_after = np.array([np.abs(qd).max() for qd in listener.qd[n_before:]])
+    still = times[speed_after < 0.01]
+    assert len(still) and still[0] - last_command < 0.05 + 0.05, f'stopped {still[0] - last_command:.3f} s after'
+    assert np.linalg.norm(end - moving) < speed * 0.1
+
+
+def test_cancel_stops_the_arm_now(launch_node, ros_node):
+    start_driver(launch_node, **{'sim.real_time': True})
+    listener = Listener(ros_node)
+    listener.wait_ready()
+    q0 = listener.q[-1]
+    accepted, result, status, _ = execute(ros_node, cosine_trajectory(q0, [0.8] * 6, 4.0), cancel_after=0.8)
+    assert accepted and not result.success
+    assert status == 5, result.message  # GoalStatus.STATUS_CANCELED
+    assert 'canceled' in result.message
+    t, q, _, _ = conversions.joint_trajectory_to_arrays(result.executed)
+    assert 0.5 < t[-1] < 1.5
+    listener.spin(0.2)
+    q_stop = listener.q[-1]
+    listener.spin(0.5)
+    assert np.abs(listener.q[-1] - q_stop).max() < 2e-3  # still
+    assert np.abs(q_stop - q0).max() < 0.8 * 0.5  # far from the end of the move
+
+
+def test_stop_service_aborts_trajectory_and_gripper_service(launch_node, ros_node):
+    start_driver(launch_node, **{'sim.real_time': True})
+    listener = Listener(ros_node)
+    listener.wait_ready()
+    stop = ros_node.create_client(Trigger, '/driver/stop')
+    gripper = ros_node.create_client(SetGripper, '/driver/set_gripper')
+    bad = call_service(ros_node, gripper, SetGripper.Request(position=1.5))
+    assert not bad.success and '[0, 1]' in bad.message
+    assert call_service(ros_node, gripper, SetGripper.Request(position=0.2)).success
+
+    client = ActionClient(ros_node, ExecuteTrajectory, '/driver/execute_trajectory')
+    assert client.wait_for_server(timeout_sec=30.0)
+    future = client.send_goal_async(ExecuteTrajectory.Goal(
+        trajectory=cosine_trajectory(listener.q[-1], [0.5] * 6, 4.0)))
+    assert wait_for(future.done, ros_node, 10.0)
+    result_future = future.result().get_result_async()
+    listener.spin(0.5)
+    response = call_service(ros_node, stop, Trigger.Request())
+    assert response.success
+    assert wait_for(result_future.done, ros_node, 10.0)
+    result = result_future.result().result
+    assert not result.success and 'stopped by /driver/stop' in result.message
+    listener.spin(0.2)
+    q_stop = listener.q[-1]
+    listener.spin(0.4)
+    assert np.abs(listener.q[-1] - q_stop).max() < 2e-3
+
+
+def test_external_wrench_is_applied_and_removed_when_stale(launch_node, ros_node):
+    start_driver(launch_node, **{'sim.real_time': True})
+    listener = Listener(ros_node)
+    listener.wait_ready()
+    pub = ros_node.create_publisher(WrenchStamped, '/sim/external_wrench', 10)
+    push = np.array([0.0, 0.0, 8.0, 0.0, 0.0, 0.0])
+    deadline = time.monotonic() + 0.5
+    while time.monotonic() < deadline:
+        pub.publish(conversions.array_to_wrench(push, frame_id='base'))
+        listener.spin(0.01)
+    np.testing.assert_allclose(conversions.wrench_to_array(listener.wrench)[:3], push[:3], atol=1.5)
+    listener.spin(0.3)  # nothing published: stale after 50 ms
+    np.testing.assert_allclose(conversions.wrench_to_array(listener.wrench)[:3], 0.0, atol=1.5)
+
+
+def test_sigint_exits_cleanly_and_real_time_switch_at_run_time(launch_node, ros_node):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    driver = start_driver(launch_node, **{'sim.real_time': True})
+    listener = Listener(ros_node)
+    listener.wait_ready()
+    client = ros_node.create_client(SetParameters, '/driver/set_parameters')
+    value = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=False)
+    response = call_service(ros_node, client, SetParameters.Request(
+        parameters=[Parameter(name='sim.real_time', value=value)]))
+    assert response.results[0].successful
+    # Fast mode: 2 s of motion take well under 2 s of wall clock.
+    t0 = time.monotonic()
+    accepted, result, _, _ = execute(ros_node, cosine_trajectory(listener.q[-1], [0.2] * 6, 2.0))
+    assert result.success, result.message
+    assert time.monotonic() - t0 < 1.9
+    read_only = call_service(ros_node, client, SetParameters.Request(parameters=[
+        Parameter(name='backend', value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='rtde'))]))
+    assert not read_only.results[0].successful
+    assert driver.stop() == 0
+    assert 'Traceback' not in driver.output()
