@@ -1,0 +1,173 @@
+"""ControlLoop cycle by cycle (no thread, no ROS): commands, watchdog, faults, requests.
+
+Backends: a kinematic follower (servoJ reaches its target in one period) and the RtdeBackend
+over the ur_rtde test double of test_rtde_backend.
+"""
+import time
+
+import numpy as np
+import pytest
+from test_rtde_backend import make_backend
+
+from skillblend_driver import ur5e
+from skillblend_driver.control_loop import ControlLoop, LoopOptions, TrajectoryJob
+from skillblend_driver.robot_interface import RobotBackend, RobotState
+from skillblend_driver.trajectory_check import check_trajectory
+
+
+class Follower(RobotBackend):
+    """Perfect position servo; records the commands it gets."""
+
+    def __init__(self):
+        self.q = ur5e.HOME.copy()
+        self.commands = []
+        self.protective_stop = False
+        self.t = 0.0
+
+    def connect(self):
+        pass
+
+    def disconnect(self):
+        pass
+
+    def read_state(self):
+        return RobotState(time=self.t, q=self.q.copy(), qd=np.zeros(6), tcp_position=np.zeros(3),
+                          tcp_quaternion=np.array([0, 0, 0, 1.0]), wrench=np.zeros(6),
+                          protective_stop=self.protective_stop)
+
+    def servo_j(self, q):
+        self.commands.append('servo_j')
+        self.q = np.asarray(q, dtype=float).copy()
+
+    def speed_l(self, twist, acceleration):
+        self.commands.append('speed_l')
+
+    def hold(self):
+        self.commands.append('hold')
+
+    def stop(self):
+        self.commands.append('stop')
+
+    def wait_period(self):
+        self.t += self.period
+
+
+def linear_job(q0, delta, duration):
+    t = np.array([0.0, duration])
+    q = np.array([q0, q0 + delta])
+    return TrajectoryJob(check_trajectory(ur5e.JOINT_NAMES, t, q, current_q=q0))
+
+
+def test_trajectory_runs_to_the_end_and_records_every_step():
+    backend = Follower()
+    loop = ControlLoop(backend)
+    loop.run_cycle()
+    job = linear_job(ur5e.HOME, np.full(6, 0.1), 0.1)
+    assert loop.submit(job) == ''
+    while not job.done.is_set():
+        loop.run_cycle()
+    assert job.status == 'succeeded'
+    np.testing.assert_allclose(backend.q, ur5e.HOME + 0.1)
+    t, q, _ = job.executed()
+    assert len(t) == 52  # t = 0 ... 0.1 at 2 ms and the final measurement
+    # The follower reaches each setpoint in one period: the error is the sampling lag only.
+    assert job.max_tracking_error < 1e-9
+    assert backend.commands.count('servo_j') == 51  # 0.002 ... 0.1 s and the end point once more
+    loop.run_cycle()
+    assert backend.commands[-1] == 'hold'
+
+
+def test_second_trajectory_refused_while_one_runs():
+    loop = ControlLoop(Follower())
+    loop.run_cycle()
+    assert loop.submit(linear_job(ur5e.HOME, np.full(6, 0.1), 1.0)) == ''
+    assert 'another trajectory' in loop.submit(linear_job(ur5e.HOME, np.full(6, 0.1), 1.0))
+    assert 'ignored while a trajectory executes' in loop.command_twist(np.zeros(6))
+
+
+def test_twist_watchdog_stops_after_timeout():
+    backend = Follower()
+    loop = ControlLoop(backend, LoopOptions(watchdog_timeout=0.05))
+    loop.run_cycle()
+    assert loop.command_twist(np.array([0.01, 0, 0, 0, 0, 0])) == ''
+    loop.run_cycle()
+    assert backend.commands[-1] == 'speed_l'
+    time.sleep(0.06)
+    loop.run_cycle()
+    assert backend.commands[-1] == 'stop'
+    loop.run_cycle()
+    assert backend.commands[-1] == 'hold'
+
+
+def test_protective_stop_aborts_and_blocks_everything():
+    backend = Follower()
+    loop = ControlLoop(backend)
+    loop.run_cycle()
+    job = linear_job(ur5e.HOME, np.full(6, 0.1), 1.0)
+    loop.submit(job)
+    for _ in range(10):
+        loop.run_cycle()
+    backend.protective_stop = True
+    n = len(backend.commands)
+    loop.run_cycle()
+    assert job.status == 'aborted' and 'protective stop' in job.message
+    assert 'protective stop' in loop.submit(linear_job(backend.q, np.full(6, 0.1), 1.0))
+    assert 'protective stop' in loop.command_twist(np.zeros(6))
+    for _ in range(5):
+        loop.run_cycle()
+    assert backend.commands[n:] == []  # not one command while stopped
+
+
+def test_rtde_protective_stop_mid_trajectory_sends_no_more_servoj():
+    backend, control, receive = make_backend()
+    loop = ControlLoop(backend)
+    loop.run_cycle()
+    job = linear_job(ur5e.HOME, np.full(6, 0.1), 1.0)
+    loop.submit(job)
+    for _ in range(5):
+        loop.run_cycle()
+    assert control.names().count('servoJ') == 5
+    receive.protective, receive.safety_mode = True, 3
+    n = len(control.calls)
+    for _ in range(5):
+        loop.run_cycle()
+    assert job.status == 'aborted' and 'protective stop' in job.message
+    assert not {'servoJ', 'speedL', 'servoStop', 'speedStop'} & set(control.names()[n:])
+
+
+def test_rtde_connection_loss_aborts_and_reconnects():
+    backend, control, receive = make_backend()
+    loop = ControlLoop(backend, LoopOptions(reconnect_interval=0.0))
+    loop.run_cycle()
+    job = linear_job(ur5e.HOME, np.full(6, 0.1), 1.0)
+    loop.submit(job)
+    loop.run_cycle()
+    receive.connected = False
+    loop.run_cycle()
+    assert job.status == 'aborted' and 'connection to the robot is lost' in job.message
+    assert receive.connected  # the loop called reconnect()
+    loop.run_cycle()
+    assert loop.fault is None
+
+
+def test_requests_run_in_the_loop_and_errors_come_back():
+    import threading
+
+    loop = ControlLoop(Follower())
+    results = {}
+
+    def ask():
+        try:
+            loop.call(lambda backend: 1 / 0, timeout=2.0)
+        except ZeroDivisionError as exc:
+            results['error'] = exc
+
+    thread = threading.Thread(target=ask)
+    thread.start()
+    deadline = time.monotonic() + 2.0
+    while thread.is_alive() and time.monotonic() < deadline:
+        loop.run_cycle()
+    thread.join()
+    assert isinstance(results['error'], ZeroDivisionError)
+    with pytest.raises(TimeoutError, match='did not run the request'):
+        loop.call(lambda backend: None, timeout=0.05)
