@@ -140,7 +140,7 @@ class CellGeometry:
         """Flange pose above B (the end of Down_B)."""
         return Pose(np.array([FLANGE_AT_B[0], FLANGE_AT_B[1], LIFT_Z]), DOWN_QUATERNION.copy())
 
-    def _flange_for_tip(self, tip, direction):
+    def flange_for_tip(self, tip, direction):
         """Flange pose holding the peg (as grasped at B) with its tip at ``tip`` along ``direction``."""
         direction = np.asarray(direction, dtype=float)
         position = tip - (TOOL_LENGTH + PEG_GRASP_TO_TIP) * direction
@@ -152,12 +152,12 @@ class CellGeometry:
     def flange_approach_a(self):
         """Flange pose with the peg tip APPROACH_DISTANCE_A in front of A's entrance."""
         a = self.object_a
-        return self._flange_for_tip(a.position - APPROACH_DISTANCE_A * a.axis, a.axis)
+        return self.flange_for_tip(a.position - APPROACH_DISTANCE_A * a.axis, a.axis)
 
     def flange_inserted_a(self):
         """Flange pose with the peg inserted INSERT_DEPTH_A into A."""
         a = self.object_a
-        return self._flange_for_tip(a.position + INSERT_DEPTH_A * a.axis, a.axis)
+        return self.flange_for_tip(a.position + INSERT_DEPTH_A * a.axis, a.axis)
 
 
 def straight_path(start, goal, n):

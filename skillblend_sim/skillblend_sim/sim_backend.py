@@ -114,6 +114,7 @@ class SimBackend(RobotBackend):
         self._twist = np.zeros(6)
         self._gripper_cmd = 1.0
         self._bias = np.zeros(6)
+        self._external = np.zeros(6)
         self._deadline = None
         # Forward once more so the acceleration-stage sensors describe this state.
         mujoco.mj_step1(self.model, self.data)
@@ -201,6 +202,7 @@ class SimBackend(RobotBackend):
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._vadr] = force[self._vadr]
         d.ctrl[self._gripper_act] = _GRIPPER_CTRL_MAX * (1.0 - self._gripper_cmd)
+        self._apply_external()
         # step1 already ran for the current state (positions/velocities); step2 integrates, then
         # step1 brings kinematics and position sensors to the new state for read_state.
         mujoco.mj_step2(m, d)
@@ -233,10 +235,15 @@ class SimBackend(RobotBackend):
         wrench = np.asarray(wrench, dtype=float)
         if wrench.shape != (6,) or not np.all(np.isfinite(wrench)):
             raise ValueError(f'external wrench must be 6 finite numbers, got {wrench!r}')
-        # xfrc_applied acts at the body's centre of mass: move the torque there from the flange.
+        self._external = wrench.copy()
+        self._apply_external()
+
+    def _apply_external(self):
+        # xfrc_applied acts at the body's centre of mass: move the torque there from the flange
+        # (again every step, as the tool turns).
         arm = self.data.site_xpos[self._flange] - self.data.xipos[self._tool_body]
-        self.data.xfrc_applied[self._tool_body, :3] = wrench[:3]
-        self.data.xfrc_applied[self._tool_body, 3:] = wrench[3:] + np.cross(arm, wrench[:3])
+        self.data.xfrc_applied[self._tool_body, :3] = self._external[:3]
+        self.data.xfrc_applied[self._tool_body, 3:] = self._external[3:] + np.cross(arm, self._external[:3])
 
     # Sim extras -----------------------------------------------------------------------------------
     def wrench(self):

@@ -58,3 +58,37 @@ def test_peg_is_picked_inserted_into_a_and_extracted(offset):
     along, across, _ = _in_hole(backend.object_poses()['peg'], geometry.object_a)
     assert along == pytest.approx(-cell.APPROACH_DISTANCE_A, abs=0.005)
     assert max(errors) <= 0.01
+
+
+def test_a_misaligned_peg_is_stopped_by_the_wall_and_the_sensor_feels_it():
+    # Script the task for object A 6 mm to the side of where it is: the peg tip meets A's face
+    # (the clearance is 1.5 mm), the wall stops it, and the F/T sensor reads the push back.
+    backend = SimBackend()
+    backend.connect()
+    wrong = cell.CellGeometry((0.006, 0.0, 0.0))
+    segments = {s.name: s for s in task_script.reference_task(wrong)}
+    task_script.run(backend, [segments[n] for n in ('to_above_b', 'up_b', 'grasp', 'down_b', 'transfer')])
+    a = wrong.object_a
+    push = wrong.flange_for_tip(a.position + 0.004 * a.axis, a.axis)
+    start = wrong.flange_approach_a()
+    path = cell.joint_path(*cell.straight_path(start, push, 50), segments['transfer'].q[-1])
+    task_script.run(backend, [task_script.Segment('push', task_script.resample(path, 1.0))])
+    for _ in range(100):
+        backend.hold()
+        backend.wait_period()
+    true_a = backend.geometry.object_a
+    along, across, _ = _in_hole(backend.object_poses()['peg'], true_a)
+    assert along < 1e-3
+    # Off the axis by more than the clearance: the peg overlaps the wall in front of it.
+    assert across > cell.HOLE_CLEARANCE + 0.002
+    assert backend.read_state().wrench[:3] @ true_a.axis < -5.0
+
+
+def test_ft_noise_is_seeded():
+    readings = []
+    for _ in range(2):
+        backend = SimBackend(seed=3, ft_noise=0.5)
+        backend.connect()
+        readings.append(np.array([backend.read_state().wrench for _ in range(200)]))
+    np.testing.assert_array_equal(readings[0], readings[1])
+    assert readings[0][:, :3].std() == pytest.approx(0.5, rel=0.2)
