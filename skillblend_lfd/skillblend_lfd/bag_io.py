@@ -176,8 +176,8 @@ def write_demo_bag(path, t, q, tcp_position=None, tcp_quaternion=None, wrench=No
         Wrench, Vec = T['geometry_msgs/msg/Wrench'], T['geometry_msgs/msg/Vector3']
         for k in range(len(t)):
             h = header(k)
-            msg = T[_TYPES[JOINT_STATES]](header=h, name=list(joint_names), position=np.asarray(q[k], dtype=float),
-                                          velocity=empty, effort=empty)
+            msg = T[_TYPES[JOINT_STATES]](header=h, name=list(joint_names), velocity=empty, effort=empty,
+                                          position=np.ascontiguousarray(q[k], dtype=float))
             writer.write(c_js, int(ns[k]), TYPESTORE.serialize_cdr(msg, _TYPES[JOINT_STATES]))
             if c_tcp is not None:
                 p, o = tcp_position[k], tcp_quaternion[k]

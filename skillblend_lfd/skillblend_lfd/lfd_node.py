@@ -15,7 +15,8 @@ from rclpy.node import Node
 from skillblend_driver import ur5e
 from skillblend_driver.conversions import arrays_to_joint_trajectory
 from skillblend_driver.node_main import spin_node
-from skillblend_lfd.bag_io import BagError, is_bag, read_demo_bag
+from skillblend_lfd.bag_io import BagError, read_demo_bag
+from skillblend_lfd.demo_paths import RequestError, resolve_demos
 from skillblend_lfd.learn import METHODS, LearnOptions, learn
 from skillblend_lfd.skill_library import SkillError, SkillLibrary, check_name
 from skillblend_msgs.msg import SkillInfo
@@ -23,55 +24,6 @@ from skillblend_msgs.srv import GenerateSkill, LearnSkill, ListSkills
 
 #: Largest trajectory the node generates (points).
 MAX_POINTS = 200_000
-
-
-class RequestError(ValueError):
-    """A bad request: answered with success false and this message."""
-
-
-def resolve_demos(entries, data_dir):
-    """Demo bag folders for ``entries`` (bag folders or folders of bags) confined to ``data_dir``.
-
-    Returns (paths, marked index or None). Raises RequestError for paths outside ``data_dir``
-    (``..``, absolute paths elsewhere, symlinks that escape), missing paths and folders without bags.
-    """
-    if not data_dir:
-        raise RequestError('the data_dir parameter is empty: no demo may be read')
-    root = pathlib.Path(data_dir).resolve()
-    paths, marked = [], None
-    for entry in entries:
-        raw = entry.strip()
-        if raw.startswith('*'):
-            raw = raw[1:]
-            marked = len(paths)
-        if not raw:
-            raise RequestError('empty demo path')
-        candidate = pathlib.Path(raw)
-        candidate = candidate if candidate.is_absolute() else root / candidate
-        resolved = candidate.resolve()
-        if not resolved.is_relative_to(root):
-            raise RequestError(f'demo path {entry!r} is outside the data directory {root}')
-        if not resolved.exists():
-            raise RequestError(f'demo path {entry!r} does not exist under {root}')
-        if is_bag(resolved):
-            paths.append(resolved)
-            continue
-        if not resolved.is_dir():
-            raise RequestError(f'demo path {entry!r} is neither a bag folder nor a folder of bags')
-        bags = []
-        for child in sorted(resolved.iterdir(), key=lambda p: (not p.name.isdigit(), int(p.name) if p.name.isdigit()
-                                                                else 0, p.name)):
-            if is_bag(child):
-                real = child.resolve()
-                if not real.is_relative_to(root):
-                    raise RequestError(f'bag {child} links outside the data directory {root}')
-                bags.append(real)
-        if not bags:
-            raise RequestError(f'no bags (folders with metadata.yaml) in {entry!r}')
-        paths.extend(bags)
-    if not paths:
-        raise RequestError('no demos given')
-    return paths, marked
 
 
 def check_configuration(values, name):
