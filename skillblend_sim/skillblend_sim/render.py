@@ -1,7 +1,8 @@
 """Offscreen rendering of the cell to PNG, for reports.
 
-Uses MuJoCo's offscreen renderer with ``MUJOCO_GL=egl`` (headless; needs the system libraries
-``libegl1`` and ``libgl1-mesa-dri``). Where no GL context can be made, :class:`Renderer` raises
+Uses MuJoCo's offscreen renderer with ``MUJOCO_GL=egl`` (the package's default, set on import of
+``skillblend_sim``; headless; needs the system libraries ``libegl1`` and ``libgl1-mesa-dri``).
+Where no GL context can be made, :class:`Renderer` raises
 :class:`RenderingUnavailableError` with the reason, so callers can skip frames instead of crashing.
 PNG files are written by matplotlib (Agg), atomically (temp file + rename).
 """
@@ -11,10 +12,8 @@ import tempfile
 import mujoco
 import numpy as np
 
+import skillblend_sim
 from skillblend_sim import scene
-
-# Headless by default; a caller that already chose a backend (glfw, osmesa) keeps it.
-os.environ.setdefault('MUJOCO_GL', 'egl')
 
 
 class RenderingUnavailableError(RuntimeError):
@@ -39,6 +38,8 @@ class Renderer:
 
     def __init__(self, model, width=640, height=480):
         self._model = model
+        if skillblend_sim.GL_PROBLEM:
+            raise RenderingUnavailableError(f'offscreen rendering is not available: {skillblend_sim.GL_PROBLEM}')
         try:
             self._renderer = mujoco.Renderer(model, height=height, width=width)
         except Exception as error:  # mujoco raises plain Exceptions from the GL layer

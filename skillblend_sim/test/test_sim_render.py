@@ -1,4 +1,10 @@
 """Offscreen rendering of the cell to PNG (skipped where no GL context can be made)."""
+import ctypes.util
+import os
+import subprocess
+import sys
+import textwrap
+
 import matplotlib.image
 import numpy as np
 import pytest
@@ -42,3 +48,23 @@ def test_frames_differ_with_the_state(renderer):
 def test_unknown_camera_is_a_clear_error(renderer):
     with pytest.raises(ValueError, match='unknown camera'):
         renderer.render(render.state_data(scene.build_model(), cell.TASK['home']), camera='nope')
+
+
+@pytest.mark.skipif(ctypes.util.find_library('OSMesa') is not None, reason='OSMesa is installed here')
+def test_missing_gl_library_gives_a_clear_error_and_the_sim_still_runs():
+    # MUJOCO_GL names a backend whose library is absent: a crash of `import mujoco` in PyOpenGL
+    # without the guard in skillblend_sim/__init__.py.
+    code = textwrap.dedent('''
+        from skillblend_sim import render, scene
+        from skillblend_sim.sim_backend import SimBackend
+        b = SimBackend(); b.connect(); b.hold(); b.wait_period()
+        try:
+            render.Renderer(scene.build_model())
+        except render.RenderingUnavailableError as error:
+            print('UNAVAILABLE', error)
+    ''')
+    env = dict(os.environ, MUJOCO_GL='osmesa')
+    result = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert 'UNAVAILABLE' in result.stdout and 'libOSMesa is not installed' in result.stdout
+    assert 'Traceback' not in result.stderr
