@@ -1,0 +1,114 @@
+"""Learning from demo sets: medoid choice, trimming report, GMR overrides, errors; demo path confinement."""
+import os
+
+import numpy as np
+import pytest
+
+from skillblend_driver import ur5e
+from skillblend_lfd.bag_io import Demo, write_demo_bag
+from skillblend_lfd.demo_paths import RequestError, resolve_demos
+from skillblend_lfd.learn import LearnOptions, learn
+from skillblend_lfd.skills import min_jerk_blend
+
+
+def synthetic_demos(n_demos=5, n=400, idle=50, seed=0, amplitude=0.3):
+    """Min-jerk moves from HOME with per-demo variation, ``idle`` resting samples at each end."""
+    rng = np.random.default_rng(seed)
+    demos = []
+    for i in range(n_demos):
+        s = np.linspace(0, 1, n)
+        delta = amplitude * np.array([1.0, -0.5, 0.8, 0.3, 0.05, -0.6]) * (1 + 0.05 * rng.normal())
+        q = ur5e.HOME + np.outer(min_jerk_blend(s), delta) + 0.02 * np.outer(np.sin(np.pi * s), rng.normal(size=6))
+        q = np.vstack([np.repeat(q[:1], idle, 0), q, np.repeat(q[-1:], idle, 0)])
+        q += 1e-5 * rng.normal(size=q.shape)
+        t = np.arange(len(q)) * 0.005
+        demos.append(Demo(t, q, ur5e.JOINT_NAMES, path=f'demo{i}'))
+    return demos
+
+
+def test_dmp_uses_the_medoid_and_reports_rmse():
+    demos = synthetic_demos()
+    demos.append(Demo(demos[0].t, demos[0].q + 0.3, ur5e.JOINT_NAMES, path='outlier'))
+    r = learn(demos, LearnOptions(method='dmp'))
+    assert r.summary['demo'] != 'outlier'
+    assert r.rmse < 0.05    # the outlier's offset start/goal are matched; its shape is the skill's
+    r3 = learn(demos, LearnOptions(method='dmp', demo_index=5))
+    assert r3.summary['demo'] == 'outlier'
+
+
+def test_trim_idle_is_explicit_and_reported():
+    demos = synthetic_demos(idle=100)
+    plain = learn(demos, LearnOptions(method='gmr', n_components=4))
+    trimmed = learn(demos, LearnOptions(method='gmr', n_components=4, trim_idle=True))
+    assert plain.summary['duration'] == pytest.approx(demos[0].t[-1])
+    # 100 idle samples at 5 ms each end, 50 ms margin kept each side: about 0.4 s shorter.
+    assert plain.summary['duration'] - trimmed.summary['duration'] == pytest.approx(0.9, abs=0.1)
+    assert any('trim_idle removed' in n for n in trimmed.notes)
+    assert not any('trim_idle' in n for n in plain.notes)
+
+
+def test_gmr_start_goal_override_hits_the_ends_and_keeps_sigma():
+    r = learn(synthetic_demos(), LearnOptions(method='gmr', n_components=5, trim_idle=True))
+    base = r.model.generate()
+    start, goal = base.q[0] + 0.05, base.q[-1] - 0.1
+    moved = r.model.generate(start=start, goal=goal)
+    assert np.allclose(moved.q[0], start) and np.allclose(moved.q[-1], goal)
+    assert np.array_equal(moved.cov, base.cov)
+    # The offset is the min-jerk blend of the two end offsets, so velocities change only smoothly.
+    s = moved.t / moved.t[-1]
+    offset = (1 - min_jerk_blend(s))[:, None] * 0.05 + min_jerk_blend(s)[:, None] * -0.1
+    assert np.allclose(moved.q - base.q, offset)
+    assert np.allclose(np.gradient(moved.q, moved.t, axis=0)[2:-2], moved.qd[2:-2], atol=1e-2)
+
+
+def test_cartesian_dmp_generates_joint_trajectory_through_ik():
+    demos = synthetic_demos(n_demos=3)
+    r = learn(demos, LearnOptions(method='dmp', space='cartesian'))
+    assert r.rmse < 0.01      # [m]
+    traj = r.model.generate(dt=0.05)
+    p, _ = ur5e.flange_pose(traj.q)
+    p_demo, _ = ur5e.flange_pose(demos[r.summary['demo_index']].q)
+    assert np.linalg.norm(p[-1] - p_demo[-1]) < 5e-3
+
+
+def test_bad_demo_sets_are_rejected():
+    demos = synthetic_demos(2)
+    with pytest.raises(ValueError, match='no demos'):
+        learn([], LearnOptions())
+    five = Demo(demos[0].t, demos[0].q[:, :5], tuple(ur5e.JOINT_NAMES[:5]), path='five')
+    with pytest.raises(ValueError, match='different joint counts'):
+        learn([demos[0], five], LearnOptions())
+    with pytest.raises(ValueError, match='too few'):
+        learn([Demo(demos[0].t[:20], demos[0].q[:20], ur5e.JOINT_NAMES)], LearnOptions(method='gmr'))
+    with pytest.raises(ValueError, match='unknown method'):
+        learn(demos, LearnOptions(method='promp'))
+
+
+@pytest.fixture
+def data_dir(tmp_path):
+    root = tmp_path / 'data'
+    t = np.arange(10) * 0.01
+    for rel in ('skill/0', 'skill/1', 'single'):
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        write_demo_bag(root / rel, t, np.zeros((10, 6)))
+    write_demo_bag(tmp_path / 'outside', t, np.zeros((10, 6)))
+    os.symlink(tmp_path / 'outside', root / 'skill' / '2')
+    os.symlink(tmp_path / 'outside', root / 'link')
+    (root / 'nobags').mkdir()
+    return root
+
+
+def test_demo_paths_are_confined_to_the_data_directory(data_dir):
+    paths, marked = resolve_demos(['single', '*skill/1'], data_dir)
+    assert [p.name for p in paths] == ['single', '1'] and marked == 1
+    for bad, match in ((['../outside'], 'outside the data directory'),
+                       ([str(data_dir.parent / 'outside')], 'outside the data directory'),
+                       (['link'], 'outside the data directory'),
+                       (['skill'], 'links outside'),
+                       (['missing'], 'does not exist'),
+                       (['nobags'], 'no bags'),
+                       ([], 'no demos')):
+        with pytest.raises(RequestError, match=match):
+            resolve_demos(bad, data_dir)
+    with pytest.raises(RequestError, match='data_dir'):
+        resolve_demos(['single'], '')

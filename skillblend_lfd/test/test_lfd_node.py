@@ -1,0 +1,135 @@
+"""The lfd node over real rclpy: learn from bags, generate, list, persistence and every error case."""
+import numpy as np
+import pytest
+from ros_testing import call_service
+
+from skillblend_driver import ur5e
+from skillblend_driver.conversions import joint_trajectory_to_arrays
+from skillblend_lfd.bag_io import write_demo_bag
+from skillblend_lfd.skills import min_jerk_blend
+
+pytestmark = pytest.mark.integration
+
+
+def write_demos(root, n_demos=4, n=300, dt=0.01):
+    rng = np.random.default_rng(0)
+    s = np.linspace(0, 1, n)
+    for i in range(n_demos):
+        delta = np.array([0.4, -0.3, 0.5, 0.2, 0.02, -0.4]) * (1 + 0.05 * rng.normal())
+        q = ur5e.HOME + np.outer(min_jerk_blend(s), delta) + 0.01 * np.outer(np.sin(np.pi * s), rng.normal(size=6))
+        p, quat = ur5e.flange_pose(q)
+        write_demo_bag(root / 'up' / str(i), s * (n - 1) * dt, q, p, quat, np.zeros((n, 6)), skill='up', demo_id=str(i))
+    t = np.arange(n) * dt
+    five = ur5e.HOME[:5] + 0.1 * s[:, None]
+    write_demo_bag(root / 'five', t, five, joint_names=list(ur5e.JOINT_NAMES[:5]))
+    nan = ur5e.HOME + 0.1 * s[:, None]
+    nan[10, 0] = np.nan
+    write_demo_bag(root / 'nan', t, nan)
+    write_demo_bag(root / 'short', t[:20], ur5e.HOME + 0.1 * s[:20, None])
+    write_demo_bag(root / 'corrupt', t, ur5e.HOME + 0.1 * s[:, None])
+    data = root / 'corrupt' / 'corrupt.mcap'
+    data.write_bytes(data.read_bytes()[:200])
+    write_demo_bag(root.parent / 'elsewhere', t, ur5e.HOME + 0.1 * s[:, None])
+
+
+@pytest.fixture
+def lfd(launch_node, ros_node, tmp_path):
+    from skillblend_msgs.srv import GenerateSkill, LearnSkill, ListSkills
+    data = tmp_path / 'data'
+    write_demos(data)
+    params = {'skill_dir': str(tmp_path / 'skills'), 'data_dir': str(data)}
+    proc = launch_node('skillblend_lfd', 'lfd', params)
+    clients = {
+        'learn': ros_node.create_client(LearnSkill, '/lfd/learn_skill'),
+        'generate': ros_node.create_client(GenerateSkill, '/lfd/generate_skill'),
+        'list': ros_node.create_client(ListSkills, '/lfd/list_skills'),
+    }
+
+    def call(name, **fields):
+        srv = {'learn': LearnSkill, 'generate': GenerateSkill, 'list': ListSkills}[name]
+        return call_service(ros_node, clients[name], srv.Request(**fields))
+
+    return call, proc, params
+
+
+def test_learn_generate_list_and_persist(lfd, launch_node):
+    call, proc, params = lfd
+    r = call('learn', skill='up', method='dmp', demos=['up'])
+    assert r.success, r.message
+    info = (r.info.name, list(r.info.methods), r.info.n_demos, r.info.dof, r.info.space)
+    assert info == ('up', ['dmp'], 4, 6, 'joint')
+    assert 0 < r.reproduction_rmse < 0.02 and 'medoid' in r.message
+    r = call('learn', skill='up', method='gmr', demos=['up'], n_components=4, trim_idle=True)
+    assert r.success, r.message
+    assert list(r.info.methods) == ['dmp', 'gmr'] and 'trim_idle removed' in r.message
+    assert 0 < r.reproduction_rmse < 0.02
+
+    g = call('generate', skill='up', method='dmp')
+    assert g.success, g.message
+    t, q, qd, qdd = joint_trajectory_to_arrays(g.trajectory)
+    assert list(g.trajectory.joint_names) == list(ur5e.JOINT_NAMES)
+    assert qd is not None and qdd is not None and len(g.covariance) == 0
+    assert t[1] - t[0] == pytest.approx(0.01, abs=1e-6) and t[-1] == pytest.approx(2.99, abs=1e-3)
+    goal = q[-1] + np.array([0.05, -0.05, 0.1, 0.0, 0.0, 0.1])
+    g = call('generate', skill='up', method='dmp', goal=goal.tolist(), duration=4.0, dt=0.02)
+    t, q, _, _ = joint_trajectory_to_arrays(g.trajectory)
+    assert g.success and t[-1] == pytest.approx(4.0) and np.allclose(q[-1], goal, atol=5e-3)
+
+    g = call('generate', skill='up', method='gmr', start=ur5e.HOME.tolist(), goal=goal.tolist())
+    assert g.success, g.message
+    t, q, qd, _ = joint_trajectory_to_arrays(g.trajectory)
+    cov = np.asarray(g.covariance).reshape(len(t), 6, 6)
+    assert np.allclose(q[0], ur5e.HOME) and np.allclose(q[-1], goal)
+    assert np.allclose(cov, cov.transpose(0, 2, 1)) and np.all(np.linalg.eigvalsh(cov) > 0)
+
+    r = call('learn', skill='up_cart', method='dmp', space='cartesian', demos=['*up/2'])
+    assert r.success, r.message
+    assert 'given' in r.message and r.reproduction_rmse < 0.01
+    g = call('generate', skill='up_cart', method='dmp', dt=0.05)
+    assert g.success, g.message
+    _, q, _, _ = joint_trajectory_to_arrays(g.trajectory)
+    assert np.linalg.norm(ur5e.flange_pose(q[-1])[0] - ur5e.flange_pose(q[0])[0]) > 0.05
+
+    names = sorted(s.name for s in call('list').skills)
+    assert names == ['up', 'up_cart']
+    assert proc.stop() == 0 and 'Traceback' not in proc.output()
+    restarted = launch_node('skillblend_lfd', 'lfd', params)
+    skills = {s.name: list(s.methods) for s in call('list').skills}
+    assert skills == {'up': ['dmp', 'gmr'], 'up_cart': ['dmp']}
+    assert call('generate', skill='up', method='gmr').success
+    assert restarted.alive()
+
+
+def test_bad_requests_fail_clearly_and_the_node_stays_up(lfd):
+    call, proc, _ = lfd
+    assert call('learn', skill='up', method='dmp', demos=['up/0', 'up/1']).success
+    cases = [
+        (dict(skill='x', method='dmp', demos=[]), 'no demos'),
+        (dict(skill='x', method='promp', demos=['up']), 'unknown method'),
+        (dict(skill='x', method='dmp', demos=['../elsewhere']), 'outside the data directory'),
+        (dict(skill='x', method='dmp', demos=['/etc']), 'outside the data directory'),
+        (dict(skill='x', method='dmp', demos=['corrupt']), 'cannot read bag'),
+        (dict(skill='x', method='dmp', demos=['up/0', 'five']), 'different joint counts'),
+        (dict(skill='x', method='dmp', demos=['nan']), 'NaN or inf'),
+        (dict(skill='x', method='gmr', demos=['short']), 'too few'),
+        (dict(skill='../x', method='dmp', demos=['up']), 'invalid skill name'),
+        (dict(skill='x', method='dmp', space='polar', demos=['up']), 'unknown space'),
+    ]
+    for fields, match in cases:
+        r = call('learn', **fields)
+        assert not r.success and match in r.message, (fields, r.message)
+    bad_generate = [
+        (dict(skill='nope', method='dmp'), 'unknown skill'),
+        (dict(skill='up', method='gmr'), 'no method'),
+        (dict(skill='up', method='dmp', goal=[0.0, 1.0]), 'needs 6'),
+        (dict(skill='up', method='dmp', goal=[0.0, 0.0, 4.0, 0.0, 0.0, 0.0]), 'outside the UR5e joint limits'),
+        (dict(skill='up', method='dmp', start=[float('nan')] * 6), 'NaN'),
+        (dict(skill='up', method='dmp', duration=-1.0), '>= 0'),
+        (dict(skill='up', method='dmp', duration=1e4, dt=1e-4), 'points'),
+    ]
+    for fields, match in bad_generate:
+        r = call('generate', **fields)
+        assert not r.success and match in r.message, (fields, r.message)
+    assert [s.name for s in call('list').skills] == ['up']
+    assert call('generate', skill='up', method='dmp').success
+    assert proc.alive()
