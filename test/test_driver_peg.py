@@ -1,0 +1,57 @@
+"""The scripted peg task through the driver node: pick at B, insert into A, all over ROS.
+
+Each segment of ``skillblend_sim.task_script.reference_task`` goes to /driver/execute_trajectory
+(positions at the control period), gripper commands to /driver/set_gripper; the peg's pose
+comes back on /sim/peg_pose and is checked against object A's hole (cell geometry).
+"""
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped
+from rclpy.action import ActionClient
+from ros_testing import call_service, wait_for
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import JointState
+
+from skillblend_driver import conversions, ur5e
+from skillblend_msgs.action import ExecuteTrajectory
+from skillblend_msgs.srv import SetGripper
+
+task_script = pytest.importorskip('skillblend_sim.task_script')
+cell = pytest.importorskip('skillblend_sim.cell')
+
+pytestmark = pytest.mark.integration
+
+
+def test_peg_is_grasped_at_b_and_inserted_into_a_through_the_driver(launch_node, ros_node):
+    launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': False})
+    latest = {}
+    ros_node.create_subscription(PoseStamped, '/sim/peg_pose', lambda m: latest.__setitem__('peg', m), 10)
+    ros_node.create_subscription(JointState, '/joint_states', lambda m: latest.__setitem__('q', m), 10)
+    assert wait_for(lambda: 'peg' in latest and 'q' in latest, ros_node, 30.0)
+    gripper = ros_node.create_client(SetGripper, '/driver/set_gripper')
+    client = ActionClient(ros_node, ExecuteTrajectory, '/driver/execute_trajectory')
+    assert client.wait_for_server(timeout_sec=30.0)
+    geometry = cell.CellGeometry()
+    segments = {s.name: s for s in task_script.reference_task(geometry)}
+    for name in ('to_above_b', 'up_b', 'grasp', 'down_b', 'transfer', 'insert_a'):
+        segment = segments[name]
+        if segment.gripper is not None:
+            assert call_service(ros_node, gripper, SetGripper.Request(position=segment.gripper)).success
+        t = (np.arange(len(segment.q)) + 1) * ur5e.CONTROL_PERIOD
+        future = client.send_goal_async(ExecuteTrajectory.Goal(
+            trajectory=conversions.arrays_to_joint_trajectory(t, segment.q)))
+        assert wait_for(future.done, ros_node, 10.0)
+        result_future = future.result().get_result_async()
+        assert wait_for(result_future.done, ros_node, 120.0)
+        result = result_future.result().result
+        assert result.success, f'{name}: {result.message}'
+        assert result.max_tracking_error <= 0.01, name
+    wait_for(lambda: False, ros_node, 0.3)
+    position, quaternion = conversions.pose_to_arrays(latest['peg'])
+    hole = geometry.object_a
+    along = (position - hole.position) @ hole.axis
+    across = np.linalg.norm(position - hole.position - along * hole.axis)
+    angle = np.arccos(np.clip(Rotation.from_quat(quaternion).apply([0, 0, 1]) @ hole.axis, -1, 1))
+    assert along == pytest.approx(cell.INSERT_DEPTH_A, abs=0.005)
+    assert across < cell.HOLE_CLEARANCE + 1e-3
+    assert angle < 0.05
