@@ -28,5 +28,7 @@ admittance:
       tool_mass: 0.0           # [kg] tool mass for gravity compensation
       tool_cog: [0.0, 0.0, 0.0]  # [m] tool centre of gravity, flange frame
     control:
-      max_dt: 0.02             # [s] longest integration step (gaps in /wrench are clamped)
+      dt: 0.002                # [s] integration step per /wrench message (one per driver control period,
+                               # so a sim slower than real time stays consistent); 0 = measured intervals
+      max_dt: 0.02             # [s] longest step with measured intervals (gaps are clamped)
       pose_timeout: 0.5        # [s] enable needs /wrench and /tcp_pose newer than this

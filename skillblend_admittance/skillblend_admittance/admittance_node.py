@@ -42,7 +42,9 @@ PARAMETERS = (
     ('filter.lowpass_cutoff', 0.0, 'first-order low-pass cutoff [Hz], 0 = off'),
     ('filter.tool_mass', 0.0, 'tool mass for gravity compensation [kg]'),
     ('filter.tool_cog', [0.0, 0.0, 0.0], 'tool centre of gravity in the flange frame [m]'),
-    ('control.max_dt', 0.02, 'longest integration step [s]; longer gaps are clamped'),
+    ('control.dt', 0.002, 'integration step per /wrench message [s] (the driver publishes once per control '
+                          'period, also in a sim slower than real time); 0 = measured receive intervals'),
+    ('control.max_dt', 0.02, 'longest integration step [s] with measured intervals; longer gaps are clamped'),
     ('control.pose_timeout', 0.5, 'enable needs /wrench and /tcp_pose newer than this [s]'),
 )
 
@@ -61,6 +63,7 @@ class AdmittanceNode(Node):
         self.params = AdmittanceParams(**group['admittance'], **group['safety'])
         self.filter = FtFilter(FtFilterParams(**group['filter']))
         self.max_dt = float(group['control']['max_dt'])
+        self.fixed_dt = float(group['control']['dt'])
         self.pose_timeout = float(group['control']['pose_timeout'])
 
         self.state = admittance.reset()
@@ -120,7 +123,10 @@ class AdmittanceNode(Node):
         self.last_wrench_time = now
         if not self.enabled or self.quaternion is None:
             return
-        dt = self.max_dt if self.last_stamp is None else min(max(now - self.last_stamp, 1e-4), self.max_dt)
+        if self.fixed_dt > 0:
+            dt = self.fixed_dt
+        else:
+            dt = self.max_dt if self.last_stamp is None else min(max(now - self.last_stamp, 1e-4), self.max_dt)
         self.last_stamp = now
         filtered = self.filter.apply(raw, self.quaternion, dt)
         stamp = msg.header.stamp
@@ -135,7 +141,9 @@ class AdmittanceNode(Node):
         self.twist_pub.publish(conversions.array_to_twist(twist, self.get_clock().now().to_msg()))
 
     def shutdown(self):
-        self._disable()
+        if self.context.ok():
+            self._disable()
+        self.enabled = False
 
 
 def main(args=None):

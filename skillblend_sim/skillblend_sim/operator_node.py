@@ -51,13 +51,17 @@ VARIATION = (
 class OperatorNode(Node):
     def __init__(self):
         super().__init__('operator')
-        self.declare_parameter('rate', 250.0, ParameterDescriptor(description='wrench publication rate [Hz]'))
+        self.declare_parameter('rate', 100.0, ParameterDescriptor(description='wrench publication rate [Hz]'))
         self.declare_parameter('start_tolerance', 0.02, ParameterDescriptor(
             description='the flange must be this close to the path start to begin [m]'))
-        self.declare_parameter('pose_timeout', 0.2, ParameterDescriptor(
+        self.declare_parameter('pose_timeout', 0.5, ParameterDescriptor(
             description='abort the demo if /tcp_pose is older than this [s]'))
         self.declare_parameter('object_a_offset', [0.0, 0.0, 0.0], ParameterDescriptor(
             description='translation of object A from its nominal place [m] (moves the A paths)'))
+        self.declare_parameter('pose_period', 0.002, ParameterDescriptor(
+            description='[s] sim time per /tcp_pose message (the sim driver publishes once per 2 ms step); '
+                        'the hand\'s clock counts poses, so it keeps pace with a sim slower than real time. '
+                        '0 = wall clock'))
         self.declare_parameter('path_points', 200, ParameterDescriptor(description='waypoints per path'))
         for name, default in op.NOMINAL_DURATIONS.items():
             self.declare_parameter(f'durations.{name}', default, ParameterDescriptor(
@@ -69,6 +73,7 @@ class OperatorNode(Node):
             raise ValueError(f'parameter rate must be positive, got {self.rate}')
         self.start_tolerance = float(self.get_parameter('start_tolerance').value)
         self.pose_timeout = float(self.get_parameter('pose_timeout').value)
+        self.pose_period = float(self.get_parameter('pose_period').value)
         geometry = cell.CellGeometry(object_a_offset=tuple(self.get_parameter('object_a_offset').value))
         self.paths = cell.skill_paths(geometry, n=int(self.get_parameter('path_points').value))
         self.durations = {n: float(self.get_parameter(f'durations.{n}').value) for n in op.NOMINAL_DURATIONS}
@@ -76,7 +81,8 @@ class OperatorNode(Node):
         self.variation = {n.split('.', 1)[1]: self.get_parameter(n).value for n, _, _ in VARIATION}
 
         self._pose_lock = threading.Lock()
-        self._pose = None  # (monotonic time, position, quaternion)
+        self._pose = None  # (monotonic time, position, quaternion, number of poses received)
+        self._pose_count = 0
         self._busy = threading.Lock()
         self.wrench_pub = self.create_publisher(WrenchStamped, '/sim/external_wrench', 10)
         self.create_subscription(PoseStamped, '/tcp_pose', self.on_pose, 10,
@@ -86,7 +92,8 @@ class OperatorNode(Node):
     def on_pose(self, msg):
         p, q = conversions.pose_to_arrays(msg)
         with self._pose_lock:
-            self._pose = (time.monotonic(), p, q)
+            self._pose_count += 1
+            self._pose = (time.monotonic(), p, q, self._pose_count)
 
     def latest_pose(self):
         with self._pose_lock:
@@ -143,6 +150,7 @@ class OperatorNode(Node):
         limit = plan.duration + self.hand.settle_time + 2.0
         measured_p, measured_q = [], []
         t0 = time.monotonic()
+        count0 = self.latest_pose()[3]
         next_tick = t0
         while not hand.done:
             now = time.monotonic()
@@ -150,9 +158,9 @@ class OperatorNode(Node):
             if now - pose[0] > self.pose_timeout:
                 response.message = f'/tcp_pose stopped for {now - pose[0]:.2f} s: demo aborted, hand released'
                 return response
-            t = now - t0
+            t = (pose[3] - count0) * self.pose_period if self.pose_period > 0 else now - t0
             if t > limit:
-                response.message = f'the arm did not follow: demo aborted after {t:.1f} s'
+                response.message = f'the arm did not follow: demo aborted after {t:.1f} s (hand clock)'
                 return response
             measured_p.append(pose[1])
             measured_q.append(pose[2])
@@ -170,7 +178,9 @@ class OperatorNode(Node):
         return response
 
     def shutdown(self):
-        self._publish(np.zeros(6))
+        # Let go on exit; after SIGINT the context may already be shut down (nothing to publish then).
+        if self.context.ok():
+            self._publish(np.zeros(6))
 
 
 def main(args=None):
