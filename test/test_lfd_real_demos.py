@@ -1,0 +1,88 @@
+"""Real UR5e object-B demos: import -> bags -> learn by DMP and GMR through the lfd node -> reproduction errors.
+
+Bounds are set from the data itself (computed here from the text files, independently of the
+node): the demos of a skill differ from their phase-aligned mean by ``spread`` [rad RMS].
+- A DMP fitted on one demo and generated with that demo's start, goal and duration must reproduce
+  it within 2 % of its largest joint range (10 basis functions on a smooth reach).
+- Its RMSE against all demos (each with its own start/goal/duration) may not exceed twice the
+  spread: the DMP adapts the ends but keeps demo 1's shape and timing, including its idle rest
+  (Down_B demo 1 rests 0.5 s at the start, most others 0.1-0.2 s), so timing differences add to
+  the shape spread (measured about 0.8x on Up_B and 1.5x on Down_B).
+- The GMR mean must be within 20 % of the spread of the demos' phase mean (K = 8 Gaussians
+  over a smooth path) and its RMSE against the demos no worse than 1.2 x spread.
+- The GMR standard deviations must match the demos' empirical standard deviation across demos
+  within a factor 2 (median over time and joints).
+"""
+import subprocess
+
+import numpy as np
+import pytest
+from ros_testing import ROOT, call_service
+
+from skillblend_driver.conversions import joint_trajectory_to_arrays
+
+pytestmark = pytest.mark.integration
+SKILLS = ('Up_B', 'Down_B')
+
+
+def phase_grid(q, n=500):
+    s = np.linspace(0, 1, len(q))
+    grid = np.linspace(0, 1, n)
+    return np.column_stack([np.interp(grid, s, q[:, j]) for j in range(q.shape[1])])
+
+
+def demo_statistics(folder):
+    demos = [np.loadtxt(d / 'record_j.txt', delimiter=',') for d in sorted(folder.iterdir()) if d.is_dir()]
+    Y = np.stack([phase_grid(q) for q in demos])                 # (m, 500, 6)
+    mean = Y.mean(axis=0)
+    spread = float(np.sqrt(np.mean((Y - mean) ** 2)))
+    return demos, mean, Y.std(axis=0), spread
+
+
+def test_learn_real_object_b_skills_through_the_node(shared_demos, tmp_path, launch_node, ros_node):
+    from skillblend_msgs.srv import GenerateSkill, LearnSkill
+    data = tmp_path / 'data'
+    exe = ROOT / 'install' / 'skillblend_lfd' / 'lib' / 'skillblend_lfd' / 'skillblend-import'
+    for skill in SKILLS:
+        out = subprocess.run([str(exe), str(shared_demos / skill), str(data)], capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        assert 'dropped the spurious first row' in out.stdout
+    launch_node('skillblend_lfd', 'lfd', {'skill_dir': str(tmp_path / 'skills'), 'data_dir': str(data)})
+    learn = ros_node.create_client(LearnSkill, '/lfd/learn_skill')
+    generate = ros_node.create_client(GenerateSkill, '/lfd/generate_skill')
+
+    for skill in SKILLS:
+        demos, mean, std, spread = demo_statistics(shared_demos / skill)
+        n_demos = len(demos)
+        # DMP on demo folder 1 (marked with '*'), all demos for the RMSE.
+        others = [f'{skill}/{d.name}' for d in sorted((data / skill).iterdir()) if d.name != '1']
+        r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method='dmp',
+                                                             demos=[f'*{skill}/1'] + others), timeout=120)
+        assert r.success, r.message
+        assert r.info.n_demos == n_demos
+        g = call_service(ros_node, generate, GenerateSkill.Request(skill=skill, method='dmp'))
+        assert g.success, g.message
+        _, q, _, _ = joint_trajectory_to_arrays(g.trajectory)
+        demo1 = np.loadtxt(shared_demos / skill / '1' / 'record_j.txt', delimiter=',')
+        own = float(np.sqrt(np.mean((q - demo1) ** 2)))
+        print(f'{skill}: {n_demos} demos, spread {spread:.4f} rad; DMP on demo 1: RMSE {own:.4f} rad '
+              f'(range {np.ptp(demo1, axis=0).max():.3f} rad); DMP vs all demos {r.reproduction_rmse:.4f} rad')
+        assert q.shape == demo1.shape
+        assert own < 0.02 * np.ptp(demo1, axis=0).max()
+        assert r.reproduction_rmse < 2.0 * spread
+
+        r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method='gmr', demos=[skill]), timeout=120)
+        assert r.success, r.message
+        assert list(r.info.methods) == ['dmp', 'gmr']
+        g = call_service(ros_node, generate, GenerateSkill.Request(skill=skill, method='gmr'))
+        assert g.success, g.message
+        _, q, _, _ = joint_trajectory_to_arrays(g.trajectory)
+        cov = np.asarray(g.covariance).reshape(len(q), 6, 6)
+        gmr_sd = phase_grid(np.sqrt(np.diagonal(cov, axis1=1, axis2=2)))
+        to_mean = float(np.sqrt(np.mean((phase_grid(q) - mean) ** 2)))
+        ratio = float(np.median(gmr_sd / np.maximum(std, 1e-6)))
+        print(f'{skill}: GMR vs all demos {r.reproduction_rmse:.4f} rad, mean vs demos phase mean '
+              f'{to_mean:.4f} rad, sd ratio GMR/demos {ratio:.2f}; {r.message}')
+        assert to_mean < 0.2 * spread
+        assert r.reproduction_rmse < 1.2 * spread
+        assert 0.5 < ratio < 2.0
