@@ -1,0 +1,99 @@
+"""GMR-tolerance gap closing: bend a GMR skill's end (or start) toward its neighbour, inside Σ(t).
+
+GMR gives at every sample the conditional covariance Σ(t) of the demonstrations around the
+mean; any configuration q with (q - mean)^T Σ^-1 (q - mean) <= chi2_dof(confidence) is as
+plausible as the mean. To close a gap d = target - q[end], the last ``window`` samples move by
+
+    delta_k = alpha * w_k * d,      w_k = smoothstep (quintic, 0 -> 1 toward the junction)
+
+with the single largest alpha in [0, 1] that keeps every moved sample inside its own 95 %
+(by default) Mahalanobis tube: alpha = min(1, min_k sqrt(c / (w_k^2 d^T Σ_k^-1 d))). Because
+w has zero first and second derivatives at both ends of the window, the moved part joins the
+untouched rest smoothly and the junction velocity is unchanged. Samples outside the window are
+not touched (bit-identical), and the residual gap is (1 - alpha) |d| <= |d|: never wider.
+"""
+import dataclasses
+
+import numpy as np
+from scipy.stats import chi2
+
+
+@dataclasses.dataclass
+class GapClosing:
+    """Result of :func:`close_gap`.
+
+    Attributes
+    ----------
+    q : ndarray, shape (n, dof)
+        The skill with its junction window moved [rad].
+    alpha : float
+        Fraction of the gap closed, 0..1.
+    gap_before, gap_after : float
+        Euclidean joint-space gap to the target before and after [rad].
+    window : int
+        Samples moved.
+    """
+
+    q: np.ndarray
+    alpha: float
+    gap_before: float
+    gap_after: float
+    window: int
+
+
+def smoothstep(x):
+    """Quintic 0 -> 1 on [0, 1] with zero first and second derivatives at both ends."""
+    x = np.clip(x, 0.0, 1.0)
+    return x ** 3 * (10 - 15 * x + 6 * x ** 2)
+
+
+def close_gap(q, covariance, target, at='end', window=100, confidence=0.95):
+    """Move the ``window`` samples at one end of a GMR skill toward ``target`` inside its tube.
+
+    Parameters
+    ----------
+    q : array_like, shape (n, dof)
+        GMR mean trajectory [rad].
+    covariance : array_like, shape (n, dof, dof)
+        Σ(t) at each sample [rad^2], symmetric positive definite.
+    target : array_like, shape (dof,)
+        Configuration the end should approach (the neighbour's start or end) [rad].
+    at : {'end', 'start'}
+        Which end of the skill meets the neighbour.
+    window : int
+        Samples that may move (shortened to the skill's length).
+    confidence : float
+        Tube bound: the chi-square quantile with ``dof`` degrees of freedom (0.95 -> 12.59 for 6).
+
+    Returns
+    -------
+    GapClosing
+    """
+    q = np.asarray(q, dtype=float)
+    cov = np.asarray(covariance, dtype=float)
+    target = np.asarray(target, dtype=float)
+    n, dof = q.shape
+    if cov.shape != (n, dof, dof):
+        raise ValueError(f'covariance must have shape {(n, dof, dof)}, got {cov.shape}')
+    if at not in ('end', 'start'):
+        raise ValueError("at must be 'end' or 'start'")
+    if not (0.0 < confidence < 1.0):
+        raise ValueError('confidence must be in (0, 1)')
+    out = q.copy()
+    end = -1 if at == 'end' else 0
+    d = target - q[end]
+    gap = float(np.linalg.norm(d))
+    w_len = int(min(max(window, 1), n))
+    if gap == 0.0:
+        return GapClosing(out, 1.0, 0.0, 0.0, w_len)
+    # w: 0 at the far end of the window, 1 at the junction sample.
+    w = smoothstep(np.arange(1, w_len + 1) / w_len)
+    idx = np.arange(n - w_len, n) if at == 'end' else np.arange(w_len - 1, -1, -1)
+    sigma = cov[idx]
+    m2 = np.einsum('i,kij,j->k', d, np.linalg.inv(sigma), d)  # d^T Σ_k^-1 d
+    bound = chi2.ppf(confidence, dof)
+    with np.errstate(divide='ignore'):
+        limits = np.where(w * np.sqrt(m2) > 0, np.sqrt(bound / (w ** 2 * m2)), np.inf)
+    alpha = float(min(1.0, limits.min()))
+    out[idx] = q[idx] + alpha * w[:, None] * d
+    return GapClosing(out, alpha, gap, float(np.linalg.norm(target - out[end])), w_len)

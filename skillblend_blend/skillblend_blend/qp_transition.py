@@ -1,0 +1,239 @@
+"""QP transition between two configurations with given boundary velocities (qpsolvers).
+
+Decision variables are the joint positions at N+1 samples spaced ``dt``; per joint::
+
+    minimise   sum_k (q[k+1] - 2 q[k] + q[k-1])^2            (squared acceleration * dt^4)
+    subject to q[0] = q0,  q[1] - q[0] = v0 dt                (start position and velocity)
+               q[N] = q1,  q[N] - q[N-1] = v1 dt              (end position and velocity)
+               lower <= q[k] <= upper                         (UR5e position bounds)
+               |q[k+1] - q[k]| <= vmax dt                     (velocity limit)
+               |q[k+1] - 2 q[k] + q[k-1]| <= amax dt^2        (acceleration limit)
+
+The boundary velocities are the neighbours' sample-to-sample velocities, so the joined
+trajectory has no velocity jump in :mod:`skillblend_blend.metrics`' sense. Joints decouple,
+so the problem is one block-diagonal sparse QP (all joints at once, same N). N follows from
+:func:`~skillblend_blend.time_parameterization.min_transition_time` (time-optimal per-joint
+bound); when the QP is infeasible at that N (coupled timing, discretisation), N grows by
+``growth`` until it is feasible. Every constraint of the answer is checked afterwards.
+
+Solver: Clarabel by default (measured in bench/bench_blend.py: interior point, exact on
+these banded problems); OSQP is selectable (``solver='osqp'``, run with eps 1e-6 and
+polishing, which it needs here to converge).
+"""
+import dataclasses
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+from scipy.interpolate import CubicSpline
+
+from skillblend_blend.time_parameterization import min_transition_time
+
+#: Post-solve check tolerances: positions [rad], boundary velocities [rad/s], and the
+#: velocity/acceleration limits (relative: 1e-3 = 0.1 % of the limit).
+CHECK_TOLERANCE = 1e-6
+VELOCITY_TOLERANCE = 1e-3
+RELATIVE_LIMIT_TOLERANCE = 1e-3
+
+
+class TransitionError(ValueError):
+    """The QP is infeasible, the solver failed, or its answer violates a constraint."""
+
+
+@dataclasses.dataclass
+class Transition:
+    """A solved transition.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N+1,)
+        From 0 [s], step dt.
+    q : ndarray, shape (N+1, dof)
+        [rad]; q[0] = q0, q[-1] = q1.
+    solve_time : float
+        Total solver wall time over all attempts [s].
+    attempts : int
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    solve_time: float
+    attempts: int
+
+
+def build_problem(q0, v0, q1, v1, n_steps, dt, limits, objective='acceleration', exact_samples=True):
+    """Sparse QP matrices (P, q, G, h, A, b, lb, ub) for qpsolvers, variables joint-major.
+
+    Parameters
+    ----------
+    q0, v0, q1, v1 : ndarray, shape (dof,)
+        Boundary positions [rad] and velocities [rad/s].
+    n_steps : int
+        N; there are N+1 samples per joint.
+    dt : float
+        [s]
+    limits : Limits
+    objective : str
+        'acceleration' or 'jerk'.
+    exact_samples : bool
+        True: boundary velocities as the first/last sample differences (the knots are the
+        output samples). False: as the second-order one-sided derivative
+        (-3 q0 + 4 q1 - q2) / (2 dt), consistent with a spline clamped to v0, v1 through coarse knots.
+    """
+    dof = len(q0)
+    n = n_steps + 1
+    eye = sp.identity(dof, format='csc')
+    D1 = sp.diags([-np.ones(n - 1), np.ones(n - 1)], [0, 1], shape=(n - 1, n), format='csc')
+    D2 = sp.diags([np.ones(n - 2), -2 * np.ones(n - 2), np.ones(n - 2)], [0, 1, 2], shape=(n - 2, n), format='csc')
+    if objective == 'jerk':
+        D3 = sp.diags([-np.ones(n - 3), 3 * np.ones(n - 3), -3 * np.ones(n - 3), np.ones(n - 3)], [0, 1, 2, 3],
+                      shape=(n - 3, n), format='csc')
+        cost = D3.T @ D3
+    else:
+        cost = D2.T @ D2
+    P = sp.kron(eye, cost.tocsc(), format='csc') * 2.0
+    c = np.zeros(dof * n)
+    G1 = sp.kron(eye, D1, format='csc')
+    G2 = sp.kron(eye, D2, format='csc')
+    G = sp.vstack([G1, -G1, G2, -G2], format='csc')
+    vb = np.repeat(limits.velocity * dt, n - 1)
+    ab = np.repeat(limits.acceleration * dt ** 2, n - 2)
+    h = np.concatenate([vb, vb, ab, ab])
+    rows = np.zeros((4, n))
+    rows[0, 0] = 1.0
+    rows[2, n - 1] = 1.0
+    if exact_samples:
+        rows[1, [0, 1]] = [-1.0, 1.0]
+        rows[3, [n - 2, n - 1]] = [-1.0, 1.0]
+    else:
+        rows[1, [0, 1, 2]] = [-1.5, 2.0, -0.5]
+        rows[3, [n - 3, n - 2, n - 1]] = [0.5, -2.0, 1.5]
+    A = sp.kron(eye, sp.csc_matrix(rows), format='csc')
+    b = np.stack([q0, v0 * dt, q1, v1 * dt], axis=1).reshape(-1)
+    lb = np.repeat(limits.lower, n)
+    ub = np.repeat(limits.upper, n)
+    return P, c, G, h, A, b, lb, ub
+
+
+def solve_transition(q0, v0, q1, v1, limits, dt, knot_dt=0.02, solver='clarabel', objective='acceleration',
+                     margin=0.05, growth=1.1, max_attempts=8, min_steps=4, min_duration=0.0):
+    """Minimum-acceleration (or jerk) transition from (q0, v0) to (q1, v1) inside ``limits``.
+
+    The QP is solved on knots spaced ``knot_dt`` (a multiple of ``dt``; measured: 0.02 s keeps
+    a 1 s transition near 10 ms with Clarabel, 0.002 s takes over 100 ms) with the limits shrunk
+    by ``margin``; a cubic spline clamped to v0 and v1 resamples it at ``dt``, and every
+    constraint is then checked on the ``dt`` samples against the full limits.
+
+    Parameters
+    ----------
+    q0, q1 : array_like, shape (dof,)
+        Boundary positions [rad], inside the position limits.
+    v0, v1 : array_like, shape (dof,)
+        Boundary velocities [rad/s], inside the velocity limits.
+    limits : Limits
+    dt : float
+        Output sample period [s].
+    knot_dt : float
+        QP knot spacing [s]; rounded to a whole multiple of ``dt``.
+    solver : str
+        qpsolvers solver name: 'clarabel' (default) or 'osqp'.
+    objective : str
+        'acceleration' (sum of squared second differences) or 'jerk' (third differences).
+    growth : float
+        Duration factor per infeasible attempt.
+    min_duration : float
+        Lower bound on the duration [s] (0: as short as the limits allow).
+
+    Returns
+    -------
+    Transition
+
+    Raises
+    ------
+    TransitionError
+        When no feasible transition is found within ``max_attempts``, or inputs are invalid.
+    """
+    q0, v0, q1, v1 = (np.asarray(x, dtype=float) for x in (q0, v0, q1, v1))
+    for name, x in (('q0', q0), ('v0', v0), ('q1', q1), ('v1', v1)):
+        if x.shape != limits.velocity.shape or not np.all(np.isfinite(x)):
+            raise TransitionError(f'{name} must be {limits.velocity.shape[0]} finite values')
+    for name, x in (('start', q0), ('end', q1)):
+        if np.any(x < limits.lower) or np.any(x > limits.upper):
+            raise TransitionError(f'transition {name} {np.round(x, 4).tolist()} is outside the joint limits')
+    if objective not in ('acceleration', 'jerk'):
+        raise TransitionError(f"objective must be 'acceleration' or 'jerk', not {objective!r}")
+    try:
+        T = min_transition_time(q0, v0, q1, v1, limits)
+    except ValueError as exc:
+        raise TransitionError(str(exc)) from exc
+    ratio = max(int(round(knot_dt / dt)), 1)
+    h = ratio * dt
+    inner = dataclasses.replace(limits, velocity=limits.velocity * (1 - margin),
+                                acceleration=limits.acceleration * (1 - margin))
+    # Start a little above the continuous bound: the discrete problem is infeasible at it.
+    n_steps = max(int(np.ceil(T / (1 - margin) / h)) + 1, min_steps, int(np.ceil(min_duration / h - 1e-9)))
+    total = 0.0
+    last = 'not attempted'
+    for attempt in range(1, max_attempts + 1):
+        problem = build_problem(q0, v0, q1, v1, n_steps, h, inner, objective, exact_samples=ratio == 1)
+        x, elapsed = _solve(problem, solver)
+        total += elapsed
+        if x is not None:
+            knots = x.reshape(len(q0), n_steps + 1).T
+            t = np.arange(n_steps * ratio + 1) * dt
+            if ratio > 1:
+                spline = CubicSpline(np.arange(n_steps + 1) * h, knots, bc_type=((1, v0), (1, v1)))
+                q = spline(t)
+                q[0], q[-1] = q0, q1
+            else:
+                q = knots
+            violation = constraint_violation(q, q0, v0, q1, v1, dt, limits)
+            if violation is None:
+                return Transition(t, q, total, attempt)
+            last = violation
+        else:
+            last = f'{solver} found no solution (infeasible at {n_steps} knots)'
+        n_steps = int(np.ceil(n_steps * growth)) + 1
+    raise TransitionError(f'no feasible QP transition after {max_attempts} attempts: {last}')
+
+
+def _solve(problem, solver):
+    import time
+
+    P, c, G, h, A, b, lb, ub = problem
+    kwargs = {}
+    if solver == 'osqp':
+        kwargs = dict(eps_abs=1e-6, eps_rel=1e-6, polishing=True, max_iter=200000, verbose=False)
+    elif solver == 'clarabel':
+        kwargs = dict(verbose=False)
+    start = time.perf_counter()
+    try:
+        x = qpsolvers.solve_qp(P, c, G, h, A, b, lb, ub, solver=solver, **kwargs)
+    except Exception:  # noqa: BLE001 - a solver error is an infeasible attempt, reported by the caller
+        x = None
+    return x, time.perf_counter() - start
+
+
+def constraint_violation(q, q0, v0, q1, v1, dt, limits, tol=CHECK_TOLERANCE):
+    """Describe the first violated constraint of a sampled transition, or None if all hold.
+
+    Checked independently of the solver status, on the samples themselves.
+    """
+    vel = np.diff(q, axis=0) / dt
+    acc = np.diff(q, n=2, axis=0) / dt ** 2
+    checks = [
+        ('start position', np.abs(q[0] - q0).max(), tol),
+        ('end position', np.abs(q[-1] - q1).max(), tol),
+        # One sample at the acceleration limit changes the velocity by amax dt: that much
+        # difference between the boundary and the first interval velocity is no jump.
+        ('start velocity', np.abs(vel[0] - v0).max(), VELOCITY_TOLERANCE + limits.acceleration.max() * dt),
+        ('end velocity', np.abs(vel[-1] - v1).max(), VELOCITY_TOLERANCE + limits.acceleration.max() * dt),
+        ('lower position bound', (limits.lower - q).max(), tol),
+        ('upper position bound', (q - limits.upper).max(), tol),
+        ('velocity limit', (np.abs(vel) / limits.velocity).max() - 1.0, RELATIVE_LIMIT_TOLERANCE),
+        ('acceleration limit', (np.abs(acc) / limits.acceleration).max() - 1.0, RELATIVE_LIMIT_TOLERANCE),
+    ]
+    for name, value, allowed in checks:
+        if value > allowed:
+            return f'{name} violated by {value:.3g}'
+    return None
