@@ -126,8 +126,6 @@ class LfdNode(Node):
             dt = request.dt or None
             if (duration or model.duration) / (dt or model.dt) > MAX_POINTS:
                 raise RequestError(f'duration / dt exceeds {MAX_POINTS} points')
-            if skill.space == 'cartesian' and request.method == 'gmr' and start is None:
-                start = model.q_start
             traj = model.generate(start, goal, duration, dt)
             if not np.all(np.isfinite(traj.q)):
                 raise RequestError('the generated trajectory is not finite')

@@ -71,6 +71,20 @@ def test_cartesian_dmp_generates_joint_trajectory_through_ik():
     assert np.linalg.norm(p[-1] - p_demo[-1]) < 5e-3
 
 
+def test_cartesian_gmr_generates_joints_and_joint_space_covariance():
+    demos = synthetic_demos(n_demos=4)
+    r = learn(demos, LearnOptions(method='gmr', space='cartesian', n_components=8))
+    assert r.rmse < 0.01      # [m]
+    traj = r.model.generate(dt=0.05)
+    p, _ = ur5e.flange_pose(traj.q)
+    p_end = np.mean([ur5e.flange_pose(d.q[-1])[0] for d in demos], axis=0)
+    assert np.linalg.norm(p[-1] - p_end) < 0.01
+    assert traj.cov.shape == (len(traj.t), 6, 6) and np.all(np.isfinite(traj.cov))
+    goal = demos[0].q[-1] + 0.05
+    moved = r.model.generate(goal=goal, dt=0.05)
+    assert np.linalg.norm(ur5e.flange_pose(moved.q[-1])[0] - ur5e.flange_pose(goal)[0]) < 1e-4
+
+
 def test_bad_demo_sets_are_rejected():
     demos = synthetic_demos(2)
     with pytest.raises(ValueError, match='no demos'):
