@@ -106,6 +106,11 @@ class DriverNode(Node):
         self._min_publish_gap = 0.95 / self.p['publish_rate'] if self.p['publish_rate'] > 0 else 0.0
         self._last_publish = 0.0
 
+        self._js = JointState(name=list(ur5e.JOINT_NAMES))
+        self._pose = PoseStamped()
+        self._pose.header.frame_id = 'base'
+        self._wrench = WrenchStamped()
+        self._wrench.header.frame_id = 'base'
         self.joint_pub = self.create_publisher(JointState, '/joint_states', 10)
         self.pose_pub = self.create_publisher(PoseStamped, '/tcp_pose', 10)
         self.wrench_pub = self.create_publisher(WrenchStamped, '/wrench', 10)
@@ -162,16 +167,21 @@ class DriverNode(Node):
             if now - self._last_publish < self._min_publish_gap:
                 return
             self._last_publish = now
+        # The three messages are reused (publish serialises them at once): at 500 Hz the
+        # construction of fresh messages costs as much as the publishing.
         stamp = self.get_clock().now().to_msg()
-        js = JointState()
-        js.header.stamp = stamp
-        js.name = list(ur5e.JOINT_NAMES)
+        js, pose, wrench = self._js, self._pose, self._wrench
+        js.header.stamp = pose.header.stamp = wrench.header.stamp = stamp
         js.position = state.q.tolist()
         js.velocity = state.qd.tolist()
+        p, o = pose.pose.position, pose.pose.orientation
+        p.x, p.y, p.z = state.tcp_position.tolist()
+        o.x, o.y, o.z, o.w = state.tcp_quaternion.tolist()
+        f, m = wrench.wrench.force, wrench.wrench.torque
+        f.x, f.y, f.z, m.x, m.y, m.z = state.wrench.tolist()
         self._publish(self.joint_pub, js)
-        pose = conversions.arrays_to_pose(state.tcp_position, state.tcp_quaternion, stamp, 'base')
         self._publish(self.pose_pub, pose)
-        self._publish(self.wrench_pub, conversions.array_to_wrench(state.wrench, stamp, 'base'))
+        self._publish(self.wrench_pub, wrench)
 
     def publish_objects(self, poses):
         if not self.context.ok():
