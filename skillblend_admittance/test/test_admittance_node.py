@@ -1,0 +1,106 @@
+"""The admittance node as a real process: filtered wrench, twist from the law, bias on enable,
+force-limit trip, disable."""
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from ros_testing import call_service
+from std_srvs.srv import SetBool
+
+from skillblend_admittance.admittance import AdmittanceParams
+from skillblend_driver import conversions
+
+pytestmark = pytest.mark.integration
+BIAS = np.array([1.0, -2.0, 3.0, 0.1, 0.0, -0.1])   # what the sensor reads with nobody pushing
+Q = np.array([-np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0])
+
+
+class FakeDriver:
+    def __init__(self, node):
+        self.node = node
+        self.wrench_pub = node.create_publisher(WrenchStamped, '/wrench', 10)
+        self.pose_pub = node.create_publisher(PoseStamped, '/tcp_pose', 10)
+        self.twists, self.filtered = [], []
+        node.create_subscription(TwistStamped, '/cmd_twist', lambda m: self.twists.append(
+            conversions.twist_to_array(m)), 100)
+        node.create_subscription(WrenchStamped, '/wrench_filtered', lambda m: self.filtered.append(
+            conversions.wrench_to_array(m)), 100)
+
+    def run(self, wrench, duration, rate=200.0):
+        """Publish pose + wrench at ``rate``; return the number of wrench messages sent."""
+        n, end = 0, time.monotonic() + duration
+        while time.monotonic() < end:
+            self.pose_pub.publish(conversions.arrays_to_pose([0.3, -0.3, 0.4], Q))
+            self.wrench_pub.publish(conversions.array_to_wrench(wrench))
+            n += 1
+            rclpy.spin_once(self.node, timeout_sec=1.0 / rate)
+        return n
+
+    def settle(self, duration=0.3):
+        end = time.monotonic() + duration
+        while time.monotonic() < end:
+            rclpy.spin_once(self.node, timeout_sec=0.01)
+
+
+def test_admittance_node_end_to_end(launch_node, ros_node):
+    node = launch_node('skillblend_admittance', 'admittance')
+    enable = ros_node.create_client(SetBool, '/admittance/enable')
+    res = call_service(ros_node, enable, SetBool.Request(data=True))
+    assert not res.success and 'no recent /wrench' in res.message
+    drv = FakeDriver(ros_node)
+    deadline = time.monotonic() + 10
+    while drv.wrench_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        rclpy.spin_once(ros_node, timeout_sec=0.05)
+    drv.run(BIAS, 0.5)
+    assert drv.twists == [] and drv.filtered == []           # disabled: silent
+    future = enable.call_async(SetBool.Request(data=True))
+    while not future.done():
+        drv.run(BIAS, 0.05)
+    assert future.result().success, future.result().message
+    # Bias zeroed: the sensor's resting reading gives no motion.
+    drv.run(BIAS, 0.5)
+    drv.settle()
+    assert drv.filtered and np.abs(np.array(drv.filtered)).max() == 0.0
+    assert np.abs(np.array(drv.twists)).max() == 0.0
+    # A 10 N push along x: filtered to 10 ln(1 + 7.5 / 10) N, the law moves the flange along +x.
+    drv.twists.clear()
+    drv.filtered.clear()
+    n = drv.run(BIAS + [10.0, 0, 0, 0, 0, 0], 1.0)
+    drv.settle()
+    f = 10.0 * np.log1p(7.5 / 10.0)
+    np.testing.assert_allclose(drv.filtered[-1], [f, 0, 0, 0, 0, 0], atol=1e-9)
+    twists = np.array(drv.twists)
+    assert np.all(twists[:, 1:] == 0.0) and np.all(np.diff(twists[:, 0]) >= 0)
+    # One 2 ms step per /wrench message (control.dt): v after k messages = f/D (1 - exp(-D k dt / M)),
+    # so inverting each received twist gives a whole number of steps (this client may miss some twists).
+    p = AdmittanceParams()
+    v = twists[:, 0]
+    v = v[v < 0.95 * f / p.damping_p]
+    k = -np.log(1 - v * p.damping_p / f) / (p.damping_p * 0.002 / p.mass_p)
+    np.testing.assert_allclose(k, np.round(k), atol=1e-3)
+    assert k[0] == pytest.approx(1.0) and np.all(np.diff(np.round(k)) >= 1) and k[-1] <= n
+    # Over the force limit: one zero twist, then silence until enabled again.
+    drv.twists.clear()
+    drv.run(BIAS + [0, 0, -160.0, 0, 0, 0], 0.3)
+    drv.run(BIAS + [5.0, 0, 0, 0, 0, 0], 0.3)
+    drv.settle()
+    assert len(drv.twists) == 1 and np.all(drv.twists[0] == 0.0)
+    assert 'exceeds the limit 150.0 N' in node.output()
+    # Enable again (the bias is taken from the resting reading), then disable: a zero twist, then silence.
+    drv.run(BIAS, 0.3)
+    future = enable.call_async(SetBool.Request(data=True))
+    while not future.done():
+        drv.run(BIAS, 0.05)
+    drv.run(BIAS + [5.0, 0, 0, 0, 0, 0], 0.2)
+    drv.settle()
+    assert drv.twists[-1][0] > 0
+    res = call_service(ros_node, enable, SetBool.Request(data=False))
+    assert res.success
+    drv.settle()
+    assert np.all(drv.twists[-1] == 0.0)
+    drv.twists.clear()
+    drv.run(BIAS + [5.0, 0, 0, 0, 0, 0], 0.3)
+    drv.settle()
+    assert drv.twists == []
