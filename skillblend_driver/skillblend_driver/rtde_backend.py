@@ -203,8 +203,13 @@ class RtdeBackend(RobotBackend):
             probe_dashboard(host, timeout)
         self.receive = construct_with_timeout(lambda: self._receive_factory(host, self.frequency), timeout,
                                               f'RTDE receive interface at {host}')
-        self.control = construct_with_timeout(lambda: self._control_factory(host, self.frequency), timeout,
-                                              f'RTDE control interface at {host}')
+        try:
+            self.control = construct_with_timeout(lambda: self._control_factory(host, self.frequency), timeout,
+                                                  f'RTDE control interface at {host}')
+        except ConnectionError:
+            self.receive.disconnect()
+            self.receive = None
+            raise
         if self.watchdog_frequency > 0:
             self.control.setWatchdog(self.watchdog_frequency)
         if self.payload_mass is not None:

@@ -362,3 +362,43 @@ def test_probe_accepts_an_rtde_answer():
     probe_rtde('127.0.0.1', 1.0, port=port)
     thread.join(1.0)
     server.close()
+
+
+def test_a_stuck_connect_thread_does_not_keep_the_process_alive(silent_server):
+    import subprocess
+    import sys
+
+    host, _ = silent_server
+    code = f'''
+import socket
+from skillblend_driver.rtde_backend import construct_with_timeout
+def stuck():
+    socket.create_connection(({host!r}, {RTDE_PORT})).recv(1)
+try:
+    construct_with_timeout(stuck, 0.3, 'stuck interface')
+except ConnectionError as exc:
+    print(exc)
+'''
+    t0 = time.monotonic()
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=10)
+    assert done.returncode == 0, done.stderr
+    assert 'did not connect within connect_timeout = 0.3 s' in done.stdout
+    assert time.monotonic() - t0 < 5.0  # exited although the thread is still blocked in recv
+
+
+def test_control_interface_failure_releases_the_receive_interface():
+    made = {}
+
+    def receive(host, frequency):
+        made['receive'] = FakeReceive(host, frequency)
+        return made['receive']
+
+    def control(host, frequency):
+        raise RuntimeError('RTDE control script not running')
+
+    backend = RtdeBackend(robot_ip='127.0.0.1', control_factory=control, receive_factory=receive, probe=False)
+    with pytest.raises(ConnectionError, match='control interface at 127.0.0.1 failed to connect'):
+        backend.connect()
+    assert not made['receive'].connected and backend.receive is None
+    with pytest.raises(RuntimeError, match='not connected'):
+        backend.servo_j(ur5e.HOME)
