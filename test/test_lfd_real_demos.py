@@ -8,6 +8,8 @@ node): the demos of a skill differ from their phase-aligned mean by ``spread`` [
   spread: the DMP adapts the ends but keeps demo 1's shape and timing, including its idle rest
   (Down_B demo 1 rests 0.5 s at the start, most others 0.1-0.2 s), so timing differences add to
   the shape spread (measured about 0.8x on Up_B and 1.5x on Down_B).
+- With the goal moved 0.1 rad on every joint the DMP must end within 0.01 rad of it (10 % of the
+  shift) and deviate from the unmoved rollout by less than twice the shift (no blow-up).
 - The GMR mean must be within 20 % of the spread of the demos' phase mean (K = 8 Gaussians
   over a smooth path) and its RMSE against the demos no worse than 1.2 x spread.
 - The GMR standard deviations must match the demos' empirical standard deviation across demos
@@ -70,6 +72,16 @@ def test_learn_real_object_b_skills_through_the_node(shared_demos, tmp_path, lau
         assert q.shape == demo1.shape
         assert own < 0.02 * np.ptp(demo1, axis=0).max()
         assert r.reproduction_rmse < 2.0 * spread
+        # A goal moved by 0.1 rad on every joint: reached, and the path moves by about that much only.
+        goal = demo1[-1] + 0.1
+        g = call_service(ros_node, generate, GenerateSkill.Request(skill=skill, method='dmp', goal=goal.tolist()))
+        assert g.success, g.message
+        _, q_moved, _, _ = joint_trajectory_to_arrays(g.trajectory)
+        deviation = np.abs(q_moved - q).max()
+        print(f'{skill}: DMP with goal + 0.1 rad: end error {np.abs(q_moved[-1] - goal).max():.4f} rad, '
+              f'max deviation from the unmoved rollout {deviation:.3f} rad')
+        assert np.abs(q_moved[-1] - goal).max() < 0.01
+        assert deviation < 0.2
 
         r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method='gmr', demos=[skill]), timeout=120)
         assert r.success, r.message

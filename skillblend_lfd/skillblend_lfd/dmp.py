@@ -7,10 +7,11 @@ Notation (per dimension, time t [s], temporal scale tau [s])::
     tau * dx/dt = -alpha_x * x                         (x(0) = 1)
     f(x) = sum_i w_i phi_i(x) / sum_i phi_i(x) * x * s,   phi_i = exp(-h_i (x - c_i)^2)
 
-with the spatial scale ``s = g - y0``. A dimension whose demo has ``|g - y0|`` tiny against its
-range (a joint that goes out and comes back, or barely moves) would get a vanishing or exploding
-forcing term; for those the scale is frozen to the demo's range (``scale_mode`` False), so the
-shape is reproduced as demonstrated and only the attractor moves with a new start/goal.
+with the spatial scale ``s = g - y0``. A dimension whose demo has ``|g - y0|`` small (under
+half its range, or under 0.05 rad/m: a joint that goes out and comes back, or barely moves)
+would get a vanishing or exploding forcing term for a new goal; for those the scale is frozen to
+the demo's range (``scale_mode`` False), so the shape is reproduced as demonstrated and only the
+attractor moves with a new start/goal.
 
 Rollout: x(t) is closed form, so f(t) is a known input and the (y, z) system is linear time
 invariant. It is integrated exactly per sample (zero-order hold of f at the interval midpoint,
@@ -31,10 +32,13 @@ DEFAULT_ALPHA_Y = 48.0
 DEFAULT_BETA_Y = 12.0
 DEFAULT_ALPHA_X = -np.log(0.01)
 DEFAULT_N_BASIS = 10
-#: A demo dimension uses goal scaling only if |g - y0| >= this fraction of its range.
-GOAL_SCALING_MIN_RATIO = 0.3
-#: ... and |g - y0| >= this absolute amplitude (rad or m).
-GOAL_SCALING_MIN_AMPLITUDE = 1e-3
+#: A demo dimension uses goal scaling only if |g - y0| >= this fraction of its range ...
+GOAL_SCALING_MIN_RATIO = 0.5
+#: ... and |g - y0| >= this amplitude [rad] or [m]. Below it a goal shift of a few tenths would
+#: multiply the forcing term many times over (measured on the real Up_B/Down_B demos: with
+#: 1e-3 a 0.1 rad goal shift left 0.11 rad end error; with 0.05 the worst over all 49 demos and
+#: shifts of +-0.1/0.2 rad is 0.01 rad end error and a path deviation of 1.24x the shift).
+GOAL_SCALING_MIN_AMPLITUDE = 0.05
 
 
 def basis_centers_widths(n_basis, alpha_x):
