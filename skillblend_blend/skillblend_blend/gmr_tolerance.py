@@ -47,7 +47,8 @@ def smoothstep(x):
     return x ** 3 * (10 - 15 * x + 6 * x ** 2)
 
 
-def close_gap(q, covariance, target, at='end', window=100, confidence=0.95):
+def close_gap(q, covariance, target, at='end', window=100, confidence=0.95, dt=None, velocity_limit=None,
+              acceleration_limit=None):
     """Move the ``window`` samples at one end of a GMR skill toward ``target`` inside its tube.
 
     Parameters
@@ -64,6 +65,12 @@ def close_gap(q, covariance, target, at='end', window=100, confidence=0.95):
         Samples that may move (shortened to the skill's length).
     confidence : float
         Tube bound: the chi-square quantile with ``dof`` degrees of freedom (0.95 -> 12.59 for 6).
+    dt : float, optional
+        Sample period [s]; with the limits below, alpha is also lowered (bisection) until the
+        moved window's finite-difference velocity/acceleration stay inside them (or what the
+        skill itself already had there, if it was above).
+    velocity_limit, acceleration_limit : ndarray, shape (dof,), optional
+        [rad/s], [rad/s^2].
 
     Returns
     -------
@@ -95,5 +102,37 @@ def close_gap(q, covariance, target, at='end', window=100, confidence=0.95):
     with np.errstate(divide='ignore'):
         limits = np.where(w * np.sqrt(m2) > 0, np.sqrt(bound / (w ** 2 * m2)), np.inf)
     alpha = float(min(1.0, limits.min()))
+    if dt is not None and (velocity_limit is not None or acceleration_limit is not None):
+        alpha = _limit_alpha(q, idx, w, d, alpha, dt, velocity_limit, acceleration_limit)
     out[idx] = q[idx] + alpha * w[:, None] * d
     return GapClosing(out, alpha, gap, float(np.linalg.norm(target - out[end])), w_len)
+
+
+def _limit_alpha(q, idx, w, d, alpha, dt, vmax, amax):
+    """Largest alpha' <= alpha keeping the moved window (and its joins) inside the limits."""
+    lo_i, hi_i = max(idx.min() - 2, 0), min(idx.max() + 3, len(q))
+    base = q[lo_i:hi_i]
+    shift = np.zeros_like(base)
+    shift[idx - lo_i] = w[:, None] * d
+
+    def peaks(a):
+        x = base + a * shift
+        v = np.abs(np.diff(x, axis=0)).max(axis=0) / dt
+        acc = np.abs(np.diff(x, n=2, axis=0)).max(axis=0) / dt ** 2 if len(x) > 2 else np.zeros(len(d))
+        return v, acc
+
+    v0, a0 = peaks(0.0)
+    vcap = None if vmax is None else np.maximum(vmax, v0)
+    acap = None if amax is None else np.maximum(amax, a0)
+
+    def ok(a):
+        v, acc = peaks(a)
+        return (vcap is None or np.all(v <= vcap)) and (acap is None or np.all(acc <= acap))
+
+    if ok(alpha):
+        return alpha
+    lo, hi = 0.0, alpha
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo

@@ -153,8 +153,8 @@ def velocity_at(blend, t):
     return v
 
 
-def junction_blend(before, after, dt, window, limits, gap_time=0.0, end_fraction=0.25, growth=1.2,
-                   max_attempts=12, max_window_factor=8):
+def junction_blend(before, after, dt, window, limits, gap_time=0.0, end_fraction=0.25, growth=1.15,
+                   max_attempts=30, max_window_factor=8):
     """LSPB replacing ``window`` samples each side of the junction of two sampled trajectories.
 
     When the limits cannot be met with ``window`` (a skill that starts or ends fast leaves too

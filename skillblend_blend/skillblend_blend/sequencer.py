@@ -297,13 +297,14 @@ def _close(out, prev_cov, piece, nxt, gap, index, pieces, opts, limits, dt):
         if prev_cov is not None and len(out) >= len(prev_cov) and not pieces[index].rest:
             n_skill = len(prev_cov)
             res = gmr_tolerance.close_gap(out[-n_skill:], prev_cov, nxt[0], 'end', opts.gmr_window,
-                                          opts.gmr_confidence)
+                                          opts.gmr_confidence, dt, limits.velocity, limits.acceleration)
             if res.alpha > 0:
                 out = np.vstack([out[:-n_skill], res.q])
                 method_prefix = 'gmr_tolerance+'
                 detail.append(f'{before_name} end closed {res.alpha:.0%}')
         if piece.cov is not None and not piece.rest:
-            res = gmr_tolerance.close_gap(nxt, piece.cov, out[-1], 'start', opts.gmr_window, opts.gmr_confidence)
+            res = gmr_tolerance.close_gap(nxt, piece.cov, out[-1], 'start', opts.gmr_window, opts.gmr_confidence,
+                                          dt, limits.velocity, limits.acceleration)
             if res.alpha > 0:
                 nxt = res.q
                 method_prefix = 'gmr_tolerance+'

@@ -1,0 +1,196 @@
+"""The ``blend`` node: /blend/sequence_skills over /lfd/generate_skill (and the driver when executing).
+
+Only message translation and service/action plumbing; the work is in
+:mod:`skillblend_blend.sequencer`. The service callback waits on other services, so it runs
+in a ReentrantCallbackGroup on a MultiThreadedExecutor and every wait has a timeout.
+"""
+import threading
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.action import ActionClient
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from skillblend_msgs.action import ExecuteTrajectory
+from skillblend_msgs.msg import TrajectoryMetrics
+from skillblend_msgs.srv import GenerateSkill, SequenceSkills, SetGripper
+
+from skillblend_blend.metrics import compute_metrics
+from skillblend_blend.sequencer import SequenceError, SequenceOptions, SkillTrajectory, sequence
+from skillblend_driver.conversions import arrays_to_joint_trajectory, joint_trajectory_to_arrays
+from skillblend_driver.node_main import spin_node
+
+
+class _Failure(Exception):
+    """A request that cannot be served; the message goes to the response."""
+
+
+class BlendNode(Node):
+    def __init__(self):
+        super().__init__('blend')
+
+        def declare(name, value, description):
+            return self.declare_parameter(name, value, ParameterDescriptor(description=description)).value
+
+        self.dt = declare('dt', 0.002, 'output sample period [s]')
+        self.defaults = {
+            'blend_window': declare('defaults.blend_window', 20, 'samples replaced each side of a junction [1]'),
+            'velocity_scale': declare('defaults.velocity_scale', 0.5, 'fraction of the UR5e velocity limits [1]'),
+            'acceleration_scale': declare('defaults.acceleration_scale', 0.5,
+                                          'fraction of the UR5e acceleration limits [1]'),
+        }
+        self.extra = {
+            'lspb_max_gap': declare('lspb.max_gap', 0.15, 'largest joint gap an LSPB bridges, else QP [rad]'),
+            'gmr_window': declare('gmr.window', 150, 'samples a GMR skill may bend at a junction [1]'),
+            'gmr_confidence': declare('gmr.confidence', 0.95, 'Mahalanobis tube probability (chi-square, 6 dof)'),
+            'qp_solver': declare('qp.solver', 'clarabel', "qpsolvers solver: 'clarabel' or 'osqp'"),
+            'qp_knot_dt': declare('qp.knot_dt', 0.02, 'QP knot spacing, a multiple of dt [s]'),
+        }
+        self.timeout_service = declare('timeouts.service_wait', 2.0, 'wait for a server to appear [s]')
+        self.timeout_generate = declare('timeouts.generate', 20.0, 'one /lfd/generate_skill call [s]')
+        self.timeout_execute = declare('timeouts.execute', 600.0, 'one execute_trajectory goal [s]')
+        self.timeout_gripper = declare('timeouts.gripper', 10.0, 'one set_gripper call [s]')
+        group = ReentrantCallbackGroup()
+        self.generate = self.create_client(GenerateSkill, '/lfd/generate_skill', callback_group=group)
+        self.gripper = self.create_client(SetGripper, '/driver/set_gripper', callback_group=group)
+        self.execute = ActionClient(self, ExecuteTrajectory, '/driver/execute_trajectory', callback_group=group)
+        self.create_service(SequenceSkills, '~/sequence_skills', self._sequence, callback_group=group)
+        self.get_logger().info('blend ready: /blend/sequence_skills')
+
+    # --- service -----------------------------------------------------------------------
+    def _sequence(self, request, response):
+        try:
+            self._serve(request, response)
+            response.success = True
+        except (_Failure, SequenceError, ValueError) as exc:
+            response.success = False
+            response.message = str(exc)
+            self.get_logger().warning(f'sequence_skills: {exc}')
+        return response
+
+    def _serve(self, request, response):
+        if not request.steps:
+            raise _Failure('no steps: give at least one SkillStep')
+        start = np.asarray(request.start_configuration, dtype=float)
+        if start.shape != (6,):
+            raise _Failure(f'start_configuration must have 6 values, got {start.size}')
+        options = self._options(request.options)
+        options.resolved()  # bad scales fail before any generation
+        skills = [self._generate_step(i, step) for i, step in enumerate(request.steps)]
+        end = np.asarray(request.end_configuration, dtype=float) if len(request.end_configuration) else None
+        result = sequence(skills, start, end, options, self.dt)
+        response.trajectory = self._trajectory(result.t, result.q)
+        response.metrics = metrics_message(result.t, result.q)
+        response.unblended_metrics = metrics_message(result.plain_t, result.plain_q)
+        summary = ', '.join(f'{j.before}->{j.after}: {j.method} (gap {j.gap:.3f}, residual {j.residual:.3f} rad)'
+                            for j in result.junctions)
+        response.message = f'{len(result.t)} points, {result.t[-1]:.2f} s; {summary}'
+        if request.execute:
+            self._execute(result, response)
+
+    def _options(self, msg):
+        vs = msg.velocity_scale or self.defaults['velocity_scale']
+        acs = msg.acceleration_scale or self.defaults['acceleration_scale']
+        return SequenceOptions(
+            parabolic_blend=msg.parabolic_blend, blend_window=msg.blend_window or self.defaults['blend_window'],
+            gmr_tolerance=msg.gmr_tolerance, qp_transition=msg.qp_transition,
+            time_parameterize=msg.time_parameterize, velocity_scale=vs, acceleration_scale=acs,
+            lspb_max_gap=self.extra['lspb_max_gap'], gmr_window=self.extra['gmr_window'],
+            gmr_confidence=self.extra['gmr_confidence'], qp_solver=self.extra['qp_solver'],
+            qp_knot_dt=self.extra['qp_knot_dt'])
+
+    def _generate_step(self, i, step):
+        if step.method not in ('dmp', 'gmr'):
+            raise _Failure(f"step {i} ({step.skill}): method must be 'dmp' or 'gmr', not {step.method!r}")
+        for name in ('start', 'goal'):
+            value = np.asarray(getattr(step, name), dtype=float)
+            if value.size and (value.size != 6 or not np.all(np.isfinite(value))):
+                raise _Failure(f'step {i} ({step.skill}): {name} override must be 6 finite values')
+        if not self.generate.wait_for_service(timeout_sec=self.timeout_service):
+            raise _Failure('lfd node not reachable: /lfd/generate_skill did not appear')
+        req = GenerateSkill.Request(skill=step.skill, method=step.method, start=list(step.start),
+                                    goal=list(step.goal), duration=float(step.duration), dt=float(self.dt))
+        res = self._wait(self.generate.call_async(req), self.timeout_generate, f'/lfd/generate_skill ({step.skill})')
+        if not res.success:
+            raise _Failure(f'step {i} ({step.skill}, {step.method}): lfd says: {res.message}')
+        t, q, _, _ = joint_trajectory_to_arrays(res.trajectory)
+        cov = None
+        if len(res.covariance):
+            cov = np.asarray(res.covariance, dtype=float)
+            if cov.size != len(q) * 36:
+                raise _Failure(f'step {i} ({step.skill}): covariance has {cov.size} values, expected {len(q) * 36}')
+            cov = cov.reshape(len(q), 6, 6)
+        return SkillTrajectory(t, q, cov, step.skill, step.method, float(step.dwell), step.gripper)
+
+    def _wait(self, future, timeout, what):
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(timeout):
+            future.cancel()
+            raise _Failure(f'{what} did not answer within {timeout:.1f} s')
+        if future.exception() is not None:
+            raise _Failure(f'{what} failed: {future.exception()}')
+        return future.result()
+
+    def _trajectory(self, t, q):
+        qd = np.gradient(q, self.dt, axis=0)
+        qdd = np.gradient(qd, self.dt, axis=0)
+        return arrays_to_joint_trajectory(t, q, qd, qdd)
+
+    # --- execution -----------------------------------------------------------------------
+    def _execute(self, result, response):
+        if not self.execute.wait_for_server(timeout_sec=self.timeout_service):
+            raise _Failure('driver not reachable: /driver/execute_trajectory did not appear')
+        cuts = [e.index for e in result.events]
+        bounds = [0] + cuts + [len(result.t) - 1]
+        executed_t, executed_q, worst = [], [], 0.0
+        offset = 0.0
+        for k in range(len(bounds) - 1):
+            a, b = bounds[k], bounds[k + 1]
+            if b > a:
+                seg_t = result.t[a:b + 1] - result.t[a]
+                goal = ExecuteTrajectory.Goal(trajectory=self._trajectory(seg_t, result.q[a:b + 1]))
+                handle = self._wait(self.execute.send_goal_async(goal), self.timeout_service, 'execute goal')
+                if not handle.accepted:
+                    raise _Failure(f'driver rejected segment {k}')
+                wrapped = self._wait(handle.get_result_async(), self.timeout_execute, f'execution of segment {k}')
+                res = wrapped.result
+                worst = max(worst, float(res.max_tracking_error))
+                te, qe, _, _ = joint_trajectory_to_arrays(res.executed)
+                if len(te):
+                    executed_t.append(te - te[0] + offset)
+                    executed_q.append(qe)
+                    offset = executed_t[-1][-1] + self.dt
+                if not res.success:
+                    raise _Failure(f'execution of segment {k} failed: {res.message}')
+            if k < len(result.events):
+                self._set_gripper(result.events[k].action)
+        response.max_tracking_error = worst
+        if executed_t:
+            t = np.concatenate(executed_t)
+            q = np.concatenate(executed_q)
+            keep = np.concatenate([[True], np.diff(t) > 0])
+            response.executed = arrays_to_joint_trajectory(t[keep], q[keep])
+            response.executed_metrics = metrics_message(t[keep], q[keep])
+
+    def _set_gripper(self, action):
+        if not self.gripper.wait_for_service(timeout_sec=self.timeout_service):
+            raise _Failure('driver gripper not reachable: /driver/set_gripper did not appear')
+        res = self._wait(self.gripper.call_async(SetGripper.Request(position=1.0 if action == 'open' else 0.0)),
+                         self.timeout_gripper, 'set_gripper')
+        if not res.success:
+            raise _Failure(f'gripper {action} failed: {res.message}')
+
+
+def metrics_message(t, q):
+    """TrajectoryMetrics message from :func:`skillblend_blend.metrics.compute_metrics`."""
+    m = compute_metrics(t, q).to_dict()
+    return TrajectoryMetrics(**m)
+
+
+def main(args=None):
+    return spin_node(BlendNode, args, threads=4)
+
+
+if __name__ == '__main__':
+    main()

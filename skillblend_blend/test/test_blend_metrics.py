@@ -1,0 +1,59 @@
+"""metrics on analytic trajectories: a sine with known peak derivatives, a velocity step."""
+import numpy as np
+import pytest
+
+from skillblend_blend.metrics import FIELDS, compute_metrics
+
+
+def test_sine_peaks_match_closed_form():
+    A, w, dt = 0.4, 2 * np.pi * 0.5, 0.001
+    t = np.arange(0, 4.0 + dt / 2, dt)
+    q = np.zeros((len(t), 6))
+    q[:, 2] = A * np.sin(w * t)
+    m = compute_metrics(t, q)
+    assert m.duration == pytest.approx(4.0)
+    assert m.n_points == len(t)
+    assert m.peak_velocity[2] == pytest.approx(A * w, rel=1e-4)
+    assert m.peak_acceleration[2] == pytest.approx(A * w ** 2, rel=1e-4)
+    assert m.peak_jerk[2] == pytest.approx(A * w ** 3, rel=1e-3)
+    # RMS of |A w^2 sin| over whole periods is A w^2 / sqrt(2)
+    assert m.rms_acceleration == pytest.approx(A * w ** 2 / np.sqrt(2), rel=1e-3)
+    assert m.rms_jerk == pytest.approx(A * w ** 3 / np.sqrt(2), rel=1e-3)
+    assert np.all(m.peak_velocity[[0, 1, 3, 4, 5]] == 0)
+
+
+def test_nonuniform_times_are_used():
+    # q = t^2 on uneven samples: divided differences give qdd = 2 exactly, jerk 0.
+    t = np.cumsum(np.r_[0, np.random.default_rng(0).uniform(0.001, 0.003, 500)])
+    q = np.tile((t ** 2)[:, None], (1, 6))
+    m = compute_metrics(t, q)
+    assert np.allclose(m.peak_acceleration, 2.0, rtol=1e-9)
+    assert np.allclose(m.peak_jerk, 0.0, atol=1e-6)
+
+
+def test_velocity_jump_is_reported():
+    dt = 0.002
+    t = np.arange(200) * dt
+    q = np.zeros((200, 6))
+    q[100:, 0] = 0.5 * (t[100:] - t[100])  # starts moving at 0.5 rad/s without acceleration
+    m = compute_metrics(t, q)
+    assert m.max_velocity_jump == pytest.approx(0.5)
+    assert m.peak_acceleration[0] == pytest.approx(0.5 / dt)
+
+
+def test_to_dict_has_message_fields():
+    t = np.arange(10) * 0.1
+    d = compute_metrics(t, np.zeros((10, 6))).to_dict()
+    assert tuple(d) == FIELDS
+    assert isinstance(d['peak_velocity'], list) and len(d['peak_velocity']) == 6
+    assert isinstance(d['n_points'], int)
+
+
+@pytest.mark.parametrize('t,q', [
+    (np.array([0.0, 0.1, 0.1]), np.zeros((3, 6))),
+    (np.arange(3.0), np.full((3, 6), np.nan)),
+    (np.arange(3.0), np.zeros((4, 6))),
+])
+def test_bad_input_raises(t, q):
+    with pytest.raises(ValueError):
+        compute_metrics(t, q)

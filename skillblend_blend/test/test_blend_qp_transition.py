@@ -1,0 +1,68 @@
+"""QP transitions meet every bound and both boundary velocities (checked here, not by the solver status)."""
+import numpy as np
+import pytest
+
+from skillblend_blend.qp_transition import TransitionError, solve_transition
+from skillblend_blend.time_parameterization import Limits, min_transition_time
+from skillblend_driver import ur5e
+
+DT = 0.002
+UP_B_START = np.array([0.30, -1.67, 1.56, -1.43, -1.60, -2.83])
+
+
+def check(tr, q0, v0, q1, v1, limits):
+    q = tr.q
+    vel = np.diff(q, axis=0) / DT
+    acc = np.diff(q, n=2, axis=0) / DT ** 2
+    assert np.allclose(q[0], q0, atol=1e-9) and np.allclose(q[-1], q1, atol=1e-9)
+    # one sample at the limit acceleration changes the velocity by amax dt: no more than that at the ends
+    assert np.abs(vel[0] - v0).max() <= limits.acceleration.max() * DT + 1e-3
+    assert np.abs(vel[-1] - v1).max() <= limits.acceleration.max() * DT + 1e-3
+    assert np.all(q >= limits.lower) and np.all(q <= limits.upper)
+    assert np.all(np.abs(vel) <= limits.velocity * (1 + 1e-3))
+    assert np.all(np.abs(acc) <= limits.acceleration * (1 + 1e-3))
+
+
+@pytest.mark.parametrize('solver', ['clarabel', 'osqp'])
+def test_home_to_up_b_start_with_moving_end(solver):
+    limits = Limits.ur5e()
+    v1 = np.array([0.05, -0.02, 0.0, 0.03, 0.0, -0.04])
+    tr = solve_transition(ur5e.HOME, np.zeros(6), UP_B_START, v1, limits, DT, solver=solver)
+    check(tr, ur5e.HOME, np.zeros(6), UP_B_START, v1, limits)
+    # near time-optimal: within 15 % of the per-joint double-integrator bound
+    assert tr.t[-1] <= 1.15 * min_transition_time(ur5e.HOME, np.zeros(6), UP_B_START, v1, limits)
+
+
+def test_exact_knots_and_jerk_objective():
+    limits = Limits.ur5e(0.3, 0.3)
+    q0 = ur5e.HOME + 0.1
+    v0 = np.full(6, 0.2)
+    for knot_dt, objective in ((DT, 'acceleration'), (0.02, 'jerk')):
+        tr = solve_transition(q0, v0, ur5e.HOME, -v0, limits, DT, knot_dt=knot_dt, objective=objective)
+        check(tr, q0, v0, ur5e.HOME, -v0, limits)
+
+
+def test_position_bound_is_respected_when_velocity_points_out():
+    # Start next to the elbow's upper bound, moving toward it: the QP must turn back in time.
+    limits = Limits.ur5e()
+    q0 = ur5e.HOME.copy()
+    q0[2] = np.pi - 0.02
+    v0 = np.zeros(6)
+    v0[2] = 0.5
+    tr = solve_transition(q0, v0, ur5e.HOME, np.zeros(6), limits, DT)
+    check(tr, q0, v0, ur5e.HOME, np.zeros(6), limits)
+    assert tr.q[:, 2].max() <= np.pi
+
+
+def test_infeasible_and_bad_input_raise():
+    limits = Limits.ur5e()
+    q0 = ur5e.HOME.copy()
+    q0[2] = np.pi - 1e-4
+    v0 = np.zeros(6)
+    v0[2] = 1.5   # cannot stop within 0.1 mrad at 7 rad/s^2
+    with pytest.raises(TransitionError):
+        solve_transition(q0, v0, ur5e.HOME, np.zeros(6), limits, DT, max_attempts=2)
+    with pytest.raises(TransitionError, match='finite'):
+        solve_transition(np.full(6, np.nan), np.zeros(6), ur5e.HOME, np.zeros(6), limits, DT)
+    with pytest.raises(TransitionError, match='outside'):
+        solve_transition(np.full(6, 7.0), np.zeros(6), ur5e.HOME, np.zeros(6), limits, DT)

@@ -1,0 +1,90 @@
+"""Sequencer on synthetic skills: continuity, limits, baseline, gripper events at rest, bad input."""
+import numpy as np
+import pytest
+
+from skillblend_blend.metrics import compute_metrics, derivatives
+from skillblend_blend.sequencer import SequenceError, SequenceOptions, SkillTrajectory, sequence
+from skillblend_blend.time_parameterization import Limits
+from skillblend_driver import ur5e
+
+DT = 0.002
+
+
+def reach(q0, q1, T, moving_ends=False):
+    """Smooth reach q0 -> q1 in T s; moving_ends cuts the idle ends (trimmed demo)."""
+    t = np.arange(0, T + DT / 2, DT)
+    s = t / T
+    if moving_ends:
+        s = 0.25 + 0.5 * s
+    x = (s - np.sin(2 * np.pi * s) / (2 * np.pi))
+    x = (x - x[0]) / (x[-1] - x[0])
+    return t, q0 + x[:, None] * (q1 - q0)
+
+
+def skills(moving_ends, with_cov=False):
+    a = ur5e.HOME + np.array([0.3, -0.1, 0.0, 0.14, -0.03, -1.2])
+    b = a + np.array([0.5, 0.45, 0.43, -0.88, 0.0, 0.36])
+    c = b + 0.05  # a small gap to the next skill
+    out = []
+    for (q0, q1, T, name) in ((a, b, 3.0, 'up'), (c, a + 0.02, 2.0, 'down')):
+        t, q = reach(q0, q1, T, moving_ends)
+        cov = np.tile(np.eye(6) * 1e-3, (len(t), 1, 1)) if with_cov else None
+        out.append(SkillTrajectory(t, q, cov, name, 'gmr' if with_cov else 'dmp'))
+    return out
+
+
+@pytest.mark.parametrize('moving_ends', [False, True])
+@pytest.mark.parametrize('with_cov', [False, True])
+def test_blended_is_continuous_inside_limits_and_baseline_jumps(moving_ends, with_cov):
+    steps = skills(moving_ends, with_cov)
+    r = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT)
+    limits = Limits.ur5e()
+    m = compute_metrics(r.t, r.q)
+    mp = compute_metrics(r.plain_t, r.plain_q)
+    assert np.allclose(r.q[0], ur5e.HOME) and np.allclose(r.q[-1], ur5e.HOME)
+    assert np.allclose(r.plain_q[0], ur5e.HOME) and np.allclose(r.plain_q[-1], ur5e.HOME)
+    # no velocity jump: at most one sample at the acceleration limit per joint
+    assert m.max_velocity_jump <= np.linalg.norm(limits.acceleration) * DT * 1.01
+    assert np.all(ur5e.within_position_limits(r.q))
+    # the transfers and blends stay inside the scaled limits; the skills themselves are slow here
+    assert np.all(m.peak_velocity <= limits.velocity * (1 + 1e-3))
+    assert np.all(m.peak_acceleration <= limits.acceleration * (1 + 1e-3))
+    if moving_ends:
+        # the baseline stops dead where a trimmed skill is still moving
+        assert mp.max_velocity_jump > 5 * m.max_velocity_jump
+    methods = [j.method for j in r.junctions]
+    assert 'qp_transition' in methods[0] and ('lspb' in methods[1] or methods[1] == 'gmr_tolerance+none')
+    if with_cov:
+        assert any(x.startswith('gmr_tolerance+') for x in methods)
+    assert all(j.residual <= j.gap + 1e-12 for j in r.junctions)
+
+
+def test_gripper_events_are_at_rest():
+    steps = skills(True)
+    steps[0].gripper = 'close'
+    steps[0].dwell = 0.5
+    r = sequence(steps, ur5e.HOME, None, SequenceOptions(), DT)
+    assert [e.action for e in r.events] == ['close']
+    e = r.events[0]
+    qd, _, _ = derivatives(r.t, r.q)
+    assert np.allclose(qd[e.index - 1], 0, atol=1e-9) or np.allclose(qd[e.index], 0, atol=1e-9)
+    assert np.allclose(r.q[e.index:e.index + int(0.5 / DT) - 40], r.q[e.index])  # dwell hold (minus a window)
+    assert e.time == pytest.approx(e.index * DT)
+    assert len(r.plain_events) == 1
+    # ends at rest at the last skill's configuration
+    assert np.allclose(r.q[-1], steps[-1].q[-1])
+    assert np.all(np.abs(qd[-1]) <= Limits.ur5e().acceleration * DT)  # stopping: one sample of deceleration
+
+
+def test_all_flags_off_means_defaults_and_bad_options():
+    assert SequenceOptions(False, 0, False, False, False).resolved().qp_transition
+    with pytest.raises(SequenceError, match='velocity_scale'):
+        sequence(skills(False), ur5e.HOME, None, SequenceOptions(velocity_scale=2.0))
+    with pytest.raises(SequenceError, match='no steps'):
+        sequence([], ur5e.HOME)
+    with pytest.raises(SequenceError, match='6 values'):
+        sequence(skills(False), ur5e.HOME[:5])
+    bad = skills(False)
+    bad[0].q[10, 2] = np.nan
+    with pytest.raises(SequenceError, match='NaN'):
+        sequence(bad, ur5e.HOME)
