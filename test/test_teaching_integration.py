@@ -9,6 +9,7 @@ stay under 1.5 mm), ROS latency between /tcp_pose, the operator and /cmd_twist (
 """
 import numpy as np
 import pytest
+from rcl_interfaces.srv import GetParameters
 from ros_testing import call_service, wait_for_service
 from rosbags.rosbag2 import Reader
 
@@ -24,8 +25,8 @@ PATH_TOLERANCE = 0.01      # [m], see the module docstring
 END_TOLERANCE = 0.005      # [m] start and end of the taught motion vs the path's
 
 
-def start_cell(launch_node, data_dir, lfd=False):
-    nodes = [launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': True}),
+def start_cell(launch_node, data_dir, lfd=False, real_time=True):
+    nodes = [launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': real_time}),
              launch_node('skillblend_admittance', 'admittance'),
              launch_node('skillblend_admittance', 'recorder', {'data_dir': str(data_dir / 'demos')}),
              launch_node('skillblend_sim', 'operator')]
@@ -35,10 +36,17 @@ def start_cell(launch_node, data_dir, lfd=False):
     return nodes
 
 
+def driver_real_time(node):
+    client = node.create_client(GetParameters, '/driver/get_parameters')
+    return call_service(node, client, GetParameters.Request(names=['sim.real_time'])).values[0].bool_value
+
+
 def test_taught_demos_follow_the_path_and_lfd_learns(launch_node, ros_node, tmp_path):
-    start_cell(launch_node, tmp_path, lfd=True)
+    # The driver starts in fast mode: teach() switches it to real time for the demos and back.
+    start_cell(launch_node, tmp_path, lfd=True, real_time=False)
     results = []
     bags = teach.teach(ros_node, 'down_b', 2, seed=7, on_demo=lambda *a: results.append(a))
+    assert driver_real_time(ros_node) is False
     assert len(bags) == 2 and len(set(bags)) == 2
     positions, quaternions = cell.skill_paths()['down_b']
     length = np.linalg.norm(positions[-1] - positions[0])

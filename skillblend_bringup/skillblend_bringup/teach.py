@@ -9,6 +9,11 @@
 4. has the simulated operator guide the flange along the path (``/operator/teach_demo``),
 5. stops the recorder and disables admittance (always, also after an error).
 
+With the sim backend, teaching needs the driver in real-time mode (``sim.real_time``): the
+admittance law and the operator's hand count one 2 ms control period per driver message, which
+holds in real-time mode (also when the sim falls behind the wall clock) but not in fast mode.
+:func:`teach` switches a fast-mode driver to real time for the demos and back afterwards.
+
 The arm is moved only by the admittance controller while recording: the operator applies a
 wrench at the simulated flange, the driver's F/T sensor measures it.
 """
@@ -16,6 +21,8 @@ import time
 
 import numpy as np
 import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.action import ActionClient
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
@@ -91,7 +98,9 @@ def teach(node, skill, n_demos, seed=0, variation=True, speed_scale=0.0, object_
     q_start = cell.task_configurations(cell.CellGeometry(object_a_offset=tuple(object_a_offset)))[PATH_START[skill]]
     session = _Session(node, discovery_timeout)
     bags = []
+    restore_fast_mode = False
     try:
+        restore_fast_mode = session.ensure_real_time()
         for i in range(int(n_demos)):
             session.move_to(q_start)
             session.sleep(idle)
@@ -114,7 +123,11 @@ def teach(node, skill, n_demos, seed=0, variation=True, speed_scale=0.0, object_
             if on_demo is not None:
                 on_demo(i, stop.bag_path, taught, stop)
     finally:
-        session.close()
+        try:
+            if restore_fast_mode:
+                session.set_real_time(False)
+        finally:
+            session.close()
     return bags
 
 
@@ -129,6 +142,8 @@ class _Session:
             '/recorder/start': node.create_client(StartRecording, '/recorder/start'),
             '/recorder/stop': node.create_client(StopRecording, '/recorder/stop'),
             '/operator/teach_demo': node.create_client(TeachDemo, '/operator/teach_demo'),
+            '/driver/get_parameters': node.create_client(GetParameters, '/driver/get_parameters'),
+            '/driver/set_parameters': node.create_client(SetParameters, '/driver/set_parameters'),
         }
         self.action = ActionClient(node, ExecuteTrajectory, '/driver/execute_trajectory')
         self.joint_state = None
@@ -161,6 +176,34 @@ class _Session:
         if check and not response.success:
             raise TeachError(f'{name} failed: {response.message}')
         return response
+
+    def _service(self, name, request, timeout=10.0):
+        client = self.clients[name]
+        if not client.wait_for_service(timeout_sec=self.timeout):
+            raise TeachError(f'{name} not found within {self.timeout:g} s: is the driver '
+                             f'({_NODES["/driver/execute_trajectory"]}) running?')
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(self.node, future, timeout_sec=timeout)
+        if not future.done():
+            client.remove_pending_request(future)
+            raise TeachError(f'{name} did not answer within {timeout:g} s')
+        return future.result()
+
+    def ensure_real_time(self):
+        """Put a fast-mode sim driver in real-time mode; True if it was in fast mode."""
+        values = self._service('/driver/get_parameters',
+                               GetParameters.Request(names=['backend', 'sim.real_time'])).values
+        if len(values) != 2 or values[0].string_value != 'sim' or values[1].bool_value:
+            return False
+        self.set_real_time(True)
+        return True
+
+    def set_real_time(self, value):
+        request = SetParameters.Request(parameters=[Parameter(name='sim.real_time', value=ParameterValue(
+            type=ParameterType.PARAMETER_BOOL, bool_value=bool(value)))])
+        result = self._service('/driver/set_parameters', request).results
+        if not result or not result[0].successful:
+            raise TeachError(f'the driver refused sim.real_time={value}: {result[0].reason if result else "no answer"}')
 
     def joint_positions(self):
         self.joint_state = None
