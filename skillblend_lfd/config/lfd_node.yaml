@@ -13,5 +13,7 @@ lfd:
       n_components: 8          # [1] K (request n_components 0 uses this)
       bic: false               # choose K by BIC among bic_candidates when the request leaves K at 0
       bic_candidates: [2, 4, 6, 8, 10, 12]   # [1]
+    gmr:
+      dtw: false               # GMR input phase by DTW alignment to the medoid demo (else t / duration per demo)
     trim:
       threshold: 0.002         # [rad] a sample is idle while within this of the demo's first / last pose

@@ -8,7 +8,7 @@ from skillblend_driver import ur5e
 from skillblend_lfd.cartesian_dmp import continuous_quaternions, fit_cartesian_dmp
 from skillblend_lfd.dmp import DEFAULT_N_BASIS, fit_dmp
 from skillblend_lfd.gmm import DEFAULT_N_COMPONENTS, fit_gmm, fit_gmm_bic
-from skillblend_lfd.phase import medoid, phase
+from skillblend_lfd.phase import dtw_phase, medoid, phase
 from skillblend_lfd.skills import CartesianDMPSkill, GMRSkill, JointDMPSkill
 from skillblend_lfd.trim import idle_bounds
 
@@ -29,6 +29,7 @@ class LearnOptions:
     demo_index: int = None     # DMP: which demo; None = the medoid
     bic: bool = False          # GMR: choose K by BIC among bic_candidates
     bic_candidates: tuple = (2, 4, 6, 8, 10, 12)
+    dtw: bool = False          # GMR: phase by DTW alignment to the medoid demo instead of time / duration
     dmp_params: dict = field(default_factory=dict)   # alpha_y, beta_y, alpha_x
     trim_threshold: float = 2e-3
 
@@ -164,7 +165,12 @@ def _learn_gmr(series, dt, o, notes):
         R_ref_inv = Rotation.from_quat(quat_ref).inv()
         outputs = [np.hstack([s.y[:, :3], (Rotation.from_quat(s.y[:, 3:]) * R_ref_inv).as_rotvec()])
                    for s in series]
-    X = np.vstack([np.column_stack([phase(s.t), y]) for s, y in zip(series, outputs)])
+    phases = [phase(s.t) for s in series]
+    if o.dtw:
+        ref = medoid([(s.t, y) for s, y in zip(series, outputs)])
+        phases = [dtw_phase(s.t, y, series[ref].t, outputs[ref]) for s, y in zip(series, outputs)]
+        notes.append(f'phases aligned by DTW to demo {ref} (the RMSE is at the aligned phases)')
+    X = np.vstack([np.column_stack([p, y]) for p, y in zip(phases, outputs)])
     if o.bic:
         gmm, scores = fit_gmm_bic(X, o.bic_candidates, seed=o.seed)
         notes.append('BIC per K: ' + ', '.join(f'{k}: {v:.4g}' for k, v in scores.items()))
@@ -177,8 +183,8 @@ def _learn_gmr(series, dt, o, notes):
     duration = float(np.mean([s.t[-1] for s in series]))
     model = GMRSkill(gmm, duration, dt, o.space, quat_ref, series[0].q[0] if o.space == 'cartesian' else None)
     errors = []
-    for s, y in zip(series, outputs):
-        mean = model.gmr.predict(phase(s.t), covariance=False)
+    for p, y in zip(phases, outputs):
+        mean = model.gmr.predict(p, covariance=False)
         errors.append((mean - y)[:, :3] if o.space == 'cartesian' else mean - y)
     return model, _rms(errors), gmm.n_components
 

@@ -59,6 +59,7 @@ class LfdNode(Node):
         self.n_components = declare('gmm.n_components', 8, 'GMM components K')
         self.bic = declare('gmm.bic', False, 'choose K by BIC among gmm.bic_candidates instead')
         self.bic_candidates = declare('gmm.bic_candidates', [2, 4, 6, 8, 10, 12], 'K values tried by BIC')
+        self.dtw = declare('gmr.dtw', False, 'GMR phase by DTW alignment to the medoid demo (else time / duration)')
         self.trim_threshold = declare('trim.threshold', 2e-3, 'idle when within this of the rest pose [rad]')
         self.library = SkillLibrary(self.skill_dir)
         for error in self.library.errors:
@@ -88,8 +89,8 @@ class LfdNode(Node):
                                    n_components=request.n_components or self.n_components,
                                    trim_idle=request.trim_idle, seed=self.seed, demo_index=marked,
                                    bic=self.bic and request.n_components == 0,
-                                   bic_candidates=tuple(self.bic_candidates), dmp_params=dict(self.dmp_params),
-                                   trim_threshold=self.trim_threshold)
+                                   bic_candidates=tuple(self.bic_candidates), dtw=self.dtw,
+                                   dmp_params=dict(self.dmp_params), trim_threshold=self.trim_threshold)
             result = learn(demos, options)
             record = dict(result.summary, demos=[str(p.relative_to(pathlib.Path(self.data_dir).resolve()))
                                                  for p in paths])

@@ -85,6 +85,19 @@ def test_cartesian_gmr_generates_joints_and_joint_space_covariance():
     assert np.linalg.norm(ur5e.flange_pose(moved.q[-1])[0] - ur5e.flange_pose(goal)[0]) < 1e-4
 
 
+def test_dtw_phases_tighten_time_warped_demos():
+    base = synthetic_demos(n_demos=1, idle=0)[0]
+    s = np.linspace(0, 1, len(base.t))
+    demos = []
+    for power in (0.7, 0.85, 1.0, 1.2, 1.4):    # the same path at different speed profiles
+        q = np.column_stack([np.interp(s ** power, s, base.q[:, j]) for j in range(6)])
+        demos.append(Demo(base.t, q, ur5e.JOINT_NAMES))
+    plain = learn(demos, LearnOptions(method='gmr'))
+    aligned = learn(demos, LearnOptions(method='gmr', dtw=True))
+    assert any('DTW' in n for n in aligned.notes)
+    assert aligned.rmse < 0.5 * plain.rmse
+
+
 def test_bad_demo_sets_are_rejected():
     demos = synthetic_demos(2)
     with pytest.raises(ValueError, match='no demos'):
