@@ -11,17 +11,17 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from skillblend_msgs.action import ExecuteTrajectory
-from skillblend_msgs.msg import TrajectoryMetrics
-from skillblend_msgs.srv import GenerateSkill, SequenceSkills, SetGripper
 
 from skillblend_blend.metrics import compute_metrics
 from skillblend_blend.sequencer import SequenceError, SequenceOptions, SkillTrajectory, sequence
 from skillblend_driver.conversions import arrays_to_joint_trajectory, joint_trajectory_to_arrays
 from skillblend_driver.node_main import spin_node
+from skillblend_msgs.action import ExecuteTrajectory
+from skillblend_msgs.msg import TrajectoryMetrics
+from skillblend_msgs.srv import GenerateSkill, SequenceSkills, SetGripper
 
 
-class _Failure(Exception):
+class _Failure(Exception):  # noqa: N818 - a control-flow signal, not an error type users see
     """A request that cannot be served; the message goes to the response."""
 
 

@@ -1,0 +1,79 @@
+"""The real blend node over rclpy, against the real lfd node (skills learned from synthetic demo bags)."""
+import numpy as np
+import pytest
+from ros_testing import call_service
+
+from skillblend_driver import ur5e
+from skillblend_driver.conversions import joint_trajectory_to_arrays
+
+pytestmark = pytest.mark.integration
+DT = 0.002
+
+
+def write_demos(data):
+    """Two skills as demo bags: a reach and a return with a small gap to the next start."""
+    from skillblend_lfd.bag_io import write_demo_bag
+    t = np.arange(0, 2.0, DT)
+    s = (t / t[-1] - np.sin(2 * np.pi * t / t[-1]) / (2 * np.pi))[:, None]
+    a = ur5e.HOME + np.array([0.3, -0.1, 0.0, 0.14, -0.03, -0.5])
+    b = a + np.array([0.4, 0.3, 0.3, -0.6, 0.0, 0.3])
+    for k in range(3):
+        wobble = 0.002 * k * np.sin(np.pi * s)
+        write_demo_bag(data / 'reach' / str(k), t, a + s * (b - a) + wobble, skill='reach', demo_id=str(k))
+        write_demo_bag(data / 'back' / str(k), t, (b + 0.03) + s * (a - b) + wobble, skill='back', demo_id=str(k))
+
+
+def test_sequence_through_real_lfd(tmp_path, launch_node, ros_node):
+    from skillblend_msgs.msg import BlendOptions, SkillStep
+    from skillblend_msgs.srv import LearnSkill, SequenceSkills
+    data = tmp_path / 'data'
+    write_demos(data)
+    launch_node('skillblend_lfd', 'lfd', {'skill_dir': str(tmp_path / 'skills'), 'data_dir': str(data)})
+    blend = launch_node('skillblend_blend', 'blend')
+    learn = ros_node.create_client(LearnSkill, '/lfd/learn_skill')
+    seq = ros_node.create_client(SequenceSkills, '/blend/sequence_skills')
+    for skill in ('reach', 'back'):
+        for method in ('dmp', 'gmr'):
+            r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method=method, demos=[skill]), 120)
+            assert r.success, r.message
+    steps = [SkillStep(skill='reach', method='dmp'), SkillStep(skill='back', method='gmr', gripper='open')]
+    req = SequenceSkills.Request(steps=steps, start_configuration=ur5e.HOME.tolist(),
+                                 end_configuration=ur5e.HOME.tolist(), options=BlendOptions())
+    res = call_service(ros_node, seq, req, 60)
+    assert res.success, res.message
+    t, q, qd, _ = joint_trajectory_to_arrays(res.trajectory)
+    assert np.allclose(q[0], ur5e.HOME) and np.allclose(q[-1], ur5e.HOME)
+    assert np.allclose(np.diff(t), DT, atol=1e-8)
+    # metrics in the response are the metrics of the returned trajectory (computed here independently)
+    v = np.diff(q, axis=0) / np.diff(t)[:, None]
+    assert res.metrics.n_points == len(t)
+    assert np.allclose(res.metrics.peak_velocity, np.abs(v).max(axis=0), rtol=1e-6)
+    assert res.metrics.max_velocity_jump == pytest.approx(np.linalg.norm(np.diff(v, axis=0), axis=1).max(), rel=1e-6)
+    assert res.metrics.max_velocity_jump < res.unblended_metrics.max_velocity_jump
+    limits_a = ur5e.ACCELERATION_LIMITS * 0.5
+    assert np.all(np.abs(np.diff(v, axis=0) / DT) <= limits_a * 1.01)
+
+    # bad input: the node answers success false and stays up
+    bad = [
+        (SequenceSkills.Request(steps=[], start_configuration=ur5e.HOME.tolist()), 'no steps'),
+        (SequenceSkills.Request(steps=steps, start_configuration=[0.0] * 5), '6 values'),
+        (SequenceSkills.Request(steps=[SkillStep(skill='nope', method='dmp')],
+                                start_configuration=ur5e.HOME.tolist()), 'nope'),
+        (SequenceSkills.Request(steps=steps, start_configuration=[float('nan')] * 6), 'NaN'),
+        (SequenceSkills.Request(steps=steps, start_configuration=ur5e.HOME.tolist(),
+                                options=BlendOptions(velocity_scale=3.0)), 'velocity_scale'),
+    ]
+    for request, words in bad:
+        r = call_service(ros_node, seq, request, 30)
+        assert not r.success and words in r.message, r.message
+    assert blend.alive()
+
+
+def test_missing_lfd_is_reported(launch_node, ros_node):
+    from skillblend_msgs.msg import SkillStep
+    from skillblend_msgs.srv import SequenceSkills
+    launch_node('skillblend_blend', 'blend', {'timeouts.service_wait': 0.5})
+    seq = ros_node.create_client(SequenceSkills, '/blend/sequence_skills')
+    r = call_service(ros_node, seq, SequenceSkills.Request(steps=[SkillStep(skill='x', method='dmp')],
+                                                           start_configuration=ur5e.HOME.tolist()), 30)
+    assert not r.success and 'lfd node not reachable' in r.message
