@@ -8,6 +8,7 @@
   bare SimBackend loop (read_state + servo_j + wait_period) in this process, same run.
 Usage: tools/env.sh python bench/bench_driver.py
 """
+import os
 import pathlib
 import sys
 import time
@@ -66,10 +67,11 @@ def main():
     driver = ros_testing.NodeProcess('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': True})
     rclpy.init()
     node = rclpy.create_node('bench_driver')
-    times, speeds, last_q = [], [], []
+    times, stamps, speeds, last_q = [], [], [], []
 
     def on_joints(msg):
         times.append(time.monotonic())
+        stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
         speeds.append(float(np.abs(msg.velocity).max()))
         last_q[:] = [np.array(msg.position)]
 
@@ -83,13 +85,18 @@ def main():
         # 1. Stream rate and gaps, real time.
         first = len(times)
         spin_for(node, 5.0)
-        stamps = np.array(times[first:])
-        gaps = np.diff(stamps) * 1e3
-        rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+        received = np.array(times[first:])
+        gaps = np.diff(received) * 1e3
+        rate = (len(received) - 1) / (received[-1] - received[0])
         p99 = np.percentile(gaps, 99)
         print(f'/joint_states rate:        {rate:7.1f} Hz   target 500 Hz   ratio {rate / 500:5.2f}')
         print(f'/joint_states gap p50/p99/max: {np.percentile(gaps, 50):5.2f} / {p99:5.2f} / {gaps.max():5.2f} ms'
               f'   target p99 <= 4 ms: {"met" if p99 <= 4.0 else "NOT met"}')
+        sent = np.diff(np.array(stamps[first:])) * 1e3
+        print(f'  same messages by driver publish stamps p50/p99/max: {np.percentile(sent, 50):5.2f} / '
+              f'{np.percentile(sent, 99):5.2f} / {sent.max():5.2f} ms (the driver side alone)')
+        load = pathlib.Path('/proc/loadavg').read_text().split()[0] if pathlib.Path('/proc/loadavg').exists() else '?'
+        print(f'  machine load average (1 min): {load} on {os.cpu_count()} cores')
 
         # 2. Watchdog stop latency.
         pub = node.create_publisher(TwistStamped, '/cmd_twist', 10)
@@ -104,7 +111,7 @@ def main():
                 spin_for(node, 0.01)
             last = time.monotonic()
             mark = len(times)
-            spin_for(node, 0.4)
+            spin_for(node, 1.0)
             still = [t for t, s in zip(times[mark:], speeds[mark:]) if s < 0.01]
             latencies.append((still[0] - last) * 1e3 if still else float('inf'))
         lat = np.array(latencies)

@@ -8,6 +8,7 @@ Translation only: parameters and messages in, :class:`~skillblend_driver.control
 """
 import importlib
 import math
+import sys
 import time
 
 import numpy as np
@@ -321,6 +322,9 @@ class DriverNode(Node):
 
 
 def main(args=None):
+    # The control thread shares the GIL with the executor threads: hand it over every 0.5 ms
+    # instead of 5 ms, so a long callback (a 5000-point action result) delays a 2 ms cycle less.
+    sys.setswitchinterval(0.0005)
     return spin_node(DriverNode, args, threads=4)
 
 
