@@ -173,6 +173,10 @@ def _m_step_stats(S, n, D, iu, reg):
     second[:, iu[0], iu[1]] = S[:, D:-1] / nk[:, None]
     second[:, iu[1], iu[0]] = second[:, iu[0], iu[1]]
     covs = second - means[:, :, None] * means[:, None, :]
+    # A component with fewer than D effective samples has no usable covariance: park it as a
+    # unit Gaussian at the data centre (standardised units) with its tiny prior; EM may revive it.
+    dead = nk < D
+    means[dead], covs[dead] = 0.0, np.eye(D)
     covs[:, np.arange(D), np.arange(D)] += reg
     return nk / n, means, covs
 
