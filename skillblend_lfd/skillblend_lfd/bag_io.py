@@ -76,12 +76,14 @@ def read_demo_bag(path):
     if not is_bag(path):
         raise BagError(f'{path} is not a rosbag2 folder (no metadata.yaml)')
     rows = {JOINT_STATES: [], TCP_POSE: [], WRENCH: []}
+    log_times = {JOINT_STATES: [], TCP_POSE: [], WRENCH: []}
     try:
         with Reader(path) as reader:
             conns = [c for c in reader.connections if c.topic in rows and c.msgtype == _TYPES[c.topic]]
-            for conn, _, raw in reader.messages(connections=conns):
+            for conn, log_time, raw in reader.messages(connections=conns):
                 msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
                 rows[conn.topic].append(msg)
+                log_times[conn.topic].append(log_time * 1e-9)
     except BagError:
         raise
     except Exception as exc:   # rosbags raises several types for damaged storage
@@ -103,19 +105,26 @@ def read_demo_bag(path):
         q = np.array([np.asarray(m.position, dtype=float)[order] for m in rows[JOINT_STATES]])
     except (IndexError, ValueError):
         raise BagError(f'bag {path}: joint states with inconsistent sizes') from None
-    t = np.array([_stamp(m.header) for m in rows[JOINT_STATES]])
+    # Header stamps are the sample times; a publisher that leaves them unset (not increasing)
+    # falls back to the bag's receive times.
+    use_header = _increasing([_stamp(m.header) for m in rows[JOINT_STATES]])
+
+    def times(topic):
+        return np.array([_stamp(m.header) for m in rows[topic]] if use_header else log_times[topic])
+
+    t = times(JOINT_STATES)
     t0 = t[0]
     demo = Demo(t - t0, q, joint_names, skill=custom.get('skill', ''), demo_id=custom.get('demo_id', ''),
                 path=str(path), custom=custom)
     if rows[TCP_POSE]:
         ps = rows[TCP_POSE]
-        demo.tcp_t = np.array([_stamp(m.header) for m in ps]) - t0
+        demo.tcp_t = times(TCP_POSE) - t0
         demo.tcp_position = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in ps])
         demo.tcp_quaternion = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
                                          m.pose.orientation.w] for m in ps])
     if rows[WRENCH]:
         ws = rows[WRENCH]
-        demo.wrench_t = np.array([_stamp(m.header) for m in ws]) - t0
+        demo.wrench_t = times(WRENCH) - t0
         demo.wrench = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z,
                                  m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z] for m in ws])
     for name in ('t', 'q', 'tcp_position', 'tcp_quaternion', 'wrench'):
@@ -123,8 +132,12 @@ def read_demo_bag(path):
         if value is not None and not np.all(np.isfinite(value)):
             raise BagError(f'bag {path}: {name} contains NaN or inf samples')
     if len(t) > 1 and np.any(np.diff(t) <= 0):
-        raise BagError(f'bag {path}: joint state stamps do not increase')
+        raise BagError(f'bag {path}: joint state times (header stamps and receive times) do not increase')
     return demo
+
+
+def _increasing(values):
+    return len(values) < 2 or bool(np.all(np.diff(values) > 0))
 
 
 def _custom_data(path):
@@ -136,7 +149,7 @@ def _custom_data(path):
 
 
 def write_demo_bag(path, t, q, tcp_position=None, tcp_quaternion=None, wrench=None, skill='', demo_id='',
-                   storage='mcap', start_time=0.0, joint_names=JOINT_NAMES):
+                   storage='mcap', start_time=0.0, joint_names=JOINT_NAMES, stamp_headers=True):
     """Write a demo bag folder (must not exist) with the demo topics.
 
     Parameters
@@ -150,6 +163,8 @@ def write_demo_bag(path, t, q, tcp_position=None, tcp_quaternion=None, wrench=No
     tcp_position, tcp_quaternion : ndarray, shapes (n, 3), (n, 4), optional
     wrench : ndarray, shape (n, 6), optional
     storage : {'mcap', 'sqlite3'}
+    stamp_headers : bool
+        False leaves the header stamps at zero (only the bag's receive times carry the time).
     """
     path = pathlib.Path(path)
     if path.exists():
@@ -161,8 +176,8 @@ def write_demo_bag(path, t, q, tcp_position=None, tcp_quaternion=None, wrench=No
     Time, Header = T['builtin_interfaces/msg/Time'], T['std_msgs/msg/Header']
 
     def header(k):
-        return Header(stamp=Time(sec=int(ns[k] // 1_000_000_000), nanosec=int(ns[k] % 1_000_000_000)),
-                      frame_id='base')
+        stamp = int(ns[k]) if stamp_headers else 0
+        return Header(stamp=Time(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000), frame_id='base')
 
     empty = np.zeros(0)
     with Writer(path, version=9, storage_plugin=plugin) as writer:

@@ -31,6 +31,13 @@ def test_round_trip(tmp_path, storage):
     assert np.allclose(d.tcp_position, pos) and np.allclose(d.tcp_quaternion, quat) and np.allclose(d.wrench, wrench)
 
 
+def test_unstamped_headers_fall_back_to_receive_times(tmp_path):
+    t, q, pos, quat, _ = arrays()
+    write_demo_bag(tmp_path / 'bag', t, q, pos, quat, start_time=5.0, stamp_headers=False)
+    d = read_demo_bag(tmp_path / 'bag')
+    assert np.allclose(d.t, t, atol=1e-9) and np.allclose(d.tcp_t, t, atol=1e-9)
+
+
 def test_refuses_to_overwrite(tmp_path):
     t, q, *_ = arrays()
     write_demo_bag(tmp_path / 'bag', t, q)
