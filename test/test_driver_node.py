@@ -287,3 +287,17 @@ def test_sigint_exits_cleanly_and_real_time_switch_at_run_time(launch_node, ros_
     assert not read_only.results[0].successful
     assert driver.stop() == 0
     assert 'Traceback' not in driver.output()
+
+
+def test_sigint_during_a_trajectory_exits_cleanly(launch_node, ros_node):
+    driver = start_driver(launch_node, **{'sim.real_time': True})
+    listener = Listener(ros_node)
+    listener.wait_ready()
+    client = ActionClient(ros_node, ExecuteTrajectory, '/driver/execute_trajectory')
+    assert client.wait_for_server(timeout_sec=30.0)
+    future = client.send_goal_async(ExecuteTrajectory.Goal(
+        trajectory=cosine_trajectory(listener.q[-1], [0.3] * 6, 5.0)))
+    assert wait_for(future.done, ros_node, 10.0) and future.result().accepted
+    listener.spin(0.5)
+    assert driver.stop() == 0
+    assert 'Traceback' not in driver.output(), driver.output()[-3000:]

@@ -231,7 +231,7 @@ class DriverNode(Node):
             result.success, result.message = False, f'trajectory rejected: {exc}'
         if job is None:
             self.get_logger().warn(result.message)
-            goal_handle.abort()
+            self._while_up(goal_handle.abort)
             return result
         period = 1.0 / self.p['feedback_rate']
         feedback = ExecuteTrajectory.Feedback()
@@ -239,20 +239,29 @@ class DriverNode(Node):
             if goal_handle.is_cancel_requested:
                 self.loop.cancel(job)
             feedback.progress, feedback.time_from_start, feedback.tracking_error = job.feedback()
-            goal_handle.publish_feedback(feedback)
+            self._while_up(goal_handle.publish_feedback, feedback)
         t, q, qd = job.executed()
         result.executed = conversions.arrays_to_joint_trajectory(t, q, qd)
         result.max_tracking_error = float(job.max_tracking_error)
         result.message = job.message
         result.success = job.status == 'succeeded'
         if job.status == 'succeeded':
-            goal_handle.succeed()
+            self._while_up(goal_handle.succeed)
         elif job.status == 'canceled' and goal_handle.is_cancel_requested:
-            goal_handle.canceled()
+            self._while_up(goal_handle.canceled)
         else:
-            goal_handle.abort()
-        self.get_logger().info(f'trajectory {job.status}: {job.message}')
+            self._while_up(goal_handle.abort)
+        if self.context.ok():
+            self.get_logger().info(f'trajectory {job.status}: {job.message}')
         return result
+
+    def _while_up(self, function, *args):
+        """Call an action-server function; after SIGINT (context gone) its failure is expected."""
+        try:
+            function(*args)
+        except Exception:  # noqa: BLE001 rclpy raises RCLError once the context is shut down
+            if self.context.ok():
+                raise
 
     def _start(self, msg):
         t, q, qd, qdd = conversions.joint_trajectory_to_arrays(msg)
