@@ -85,8 +85,7 @@ class OperatorNode(Node):
         self._pose_count = 0
         self._busy = threading.Lock()
         self.wrench_pub = self.create_publisher(WrenchStamped, '/sim/external_wrench', 10)
-        self.create_subscription(PoseStamped, '/tcp_pose', self.on_pose, 10,
-                                 callback_group=MutuallyExclusiveCallbackGroup())
+        self._pose_group = MutuallyExclusiveCallbackGroup()
         self.create_service(TeachDemo, '~/teach_demo', self.on_teach, callback_group=MutuallyExclusiveCallbackGroup())
 
     def on_pose(self, msg):
@@ -113,15 +112,21 @@ class OperatorNode(Node):
         if not self._busy.acquire(blocking=False):
             response.message = 'already teaching a demo'
             return response
+        # /tcp_pose (500 Hz) is only subscribed during a demo: an idle operator costs nothing.
+        with self._pose_lock:
+            self._pose = None
+        subscription = self.create_subscription(PoseStamped, '/tcp_pose', self.on_pose, 10,
+                                                callback_group=self._pose_group)
         try:
             return self._teach(request, response)
         finally:
             self._publish(np.zeros(6))
+            self.destroy_subscription(subscription)
             self._busy.release()
 
     def _teach(self, request, response):
         positions, quaternions = self.paths[request.path]
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + 5.0  # discovery of the fresh subscription included
         while (pose := self.latest_pose()) is None or time.monotonic() - pose[0] > self.pose_timeout:
             if time.monotonic() > deadline:
                 response.message = 'no recent /tcp_pose (is the driver running?)'
