@@ -22,6 +22,7 @@ driver:
       payload_cog: [0.0, 0.0, 0.0]  # [m] payload centre of gravity from the flange
       watchdog_frequency: 10.0  # [Hz] robot-side RTDE watchdog minimum kick rate; 0 = off
       stop_deceleration: 2.0    # [m/s^2] servoStop / speedStop deceleration
+      rt_priority: 0            # [-] SCHED_FIFO priority 1 ... 99 of the control and ur_rtde threads; 0 = normal
       gripper:
         enabled: false          # Robotiq 2F-85 through its URCap socket server on robot_ip
         port: 63352             # URCap socket port

@@ -10,6 +10,7 @@ all commands; with a backend that has ``reconnect()`` the loop retries every
 ``reconnect_interval`` seconds.
 """
 import dataclasses
+import os
 import threading
 import time
 
@@ -35,6 +36,9 @@ class LoopOptions:
         Rate of ``on_objects`` calls [Hz] (wall clock), 0 = never.
     reconnect_interval : float
         Seconds between connection attempts while disconnected.
+    rt_priority : int
+        SCHED_FIFO priority (1 ... 99) of the loop thread; 0 = normal scheduling. Only for a
+        loop that sleeps every period (the real arm): a fast-mode sim would hog a core.
     """
 
     watchdog_timeout: float = 0.05
@@ -42,6 +46,7 @@ class LoopOptions:
     external_wrench_timeout: float = 0.05
     object_rate: float = 30.0
     reconnect_interval: float = 2.0
+    rt_priority: int = 0
 
 
 class TrajectoryJob:
@@ -214,6 +219,12 @@ class ControlLoop:
 
     # -- loop thread -------------------------------------------------------------------------
     def _run(self):
+        if self.options.rt_priority > 0:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.options.rt_priority))
+            except (OSError, AttributeError) as exc:
+                self._log('warn', f'control thread keeps normal scheduling (SCHED_FIFO '
+                                  f'{self.options.rt_priority} refused: {exc})')
         while self._running.is_set():
             if not self._connected:
                 self._try_connect()

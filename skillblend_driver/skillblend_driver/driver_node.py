@@ -47,6 +47,7 @@ PARAMETERS = (
     ('rtde.payload_cog', [0.0, 0.0, 0.0], 'payload centre of gravity from the flange [m]', False),
     ('rtde.watchdog_frequency', 10.0, 'robot-side RTDE watchdog minimum frequency [Hz]; 0 = off', False),
     ('rtde.stop_deceleration', 2.0, 'servoStop/speedStop deceleration [m/s^2]', False),
+    ('rtde.rt_priority', 0, 'SCHED_FIFO priority 1 ... 99 of the control and ur_rtde threads; 0 = normal', False),
     ('rtde.gripper.enabled', False, 'Robotiq 2F-85 through its URCap socket on robot_ip', False),
     ('rtde.gripper.port', 63352, 'Robotiq URCap socket port', False),
     ('rtde.gripper.timeout', 1.0, 'timeout of each gripper command [s]', False),
@@ -86,7 +87,7 @@ def _make_backend(p):
                 connect_timeout=p['rtde.connect_timeout'], frequency=p['control_rate'],
                 payload_mass=p['rtde.payload_mass'] if p['rtde.payload_mass'] >= 0 else None,
                 payload_cog=p['rtde.payload_cog'], watchdog_frequency=p['rtde.watchdog_frequency'],
-                stop_deceleration=p['rtde.stop_deceleration'], gripper=gripper)
+                stop_deceleration=p['rtde.stop_deceleration'], gripper=gripper, rt_priority=p['rtde.rt_priority'])
         except ValueError as exc:
             raise SystemExit(f'driver: bad rtde parameters: {exc}') from exc
     raise SystemExit(f'driver: unknown backend {p["backend"]!r}; use "sim" or "rtde"')
@@ -123,7 +124,8 @@ class DriverNode(Node):
                               twist_acceleration=self.p['twist.acceleration'],
                               external_wrench_timeout=self.p['sim.external_wrench_timeout'],
                               object_rate=self.p['sim.object_rate'],
-                              reconnect_interval=self.p['rtde.reconnect_interval'])
+                              reconnect_interval=self.p['rtde.reconnect_interval'],
+                              rt_priority=0 if self.is_sim else self.p['rtde.rt_priority'])
         self.loop = ControlLoop(self.backend, options, on_state=self.publish_state,
                                 on_objects=self.publish_objects if self.is_sim else None, log=self._log)
 

@@ -119,16 +119,19 @@ def construct_with_timeout(factory, timeout, what):
     return outcome['value']
 
 
-def _default_control_factory(hostname, frequency):
-    import rtde_control
+def _default_factories(rt_priority):
+    """The real ur_rtde interfaces; ``rt_priority`` > 0 runs their threads SCHED_FIFO."""
+    def control(hostname, frequency):
+        import rtde_control
 
-    return rtde_control.RTDEControlInterface(hostname, frequency)
+        return rtde_control.RTDEControlInterface(hostname, frequency, rt_priority=rt_priority)
 
+    def receive(hostname, frequency):
+        import rtde_receive
 
-def _default_receive_factory(hostname, frequency):
-    import rtde_receive
+        return rtde_receive.RTDEReceiveInterface(hostname, frequency, rt_priority=rt_priority)
 
-    return rtde_receive.RTDEReceiveInterface(hostname, frequency)
+    return control, receive
 
 
 class RtdeBackend(RobotBackend):
@@ -156,6 +159,8 @@ class RtdeBackend(RobotBackend):
         servoStop / speedStop deceleration [m/s^2].
     gripper : RobotiqGripper or None
         Connected and activated on connect when given.
+    rt_priority : int
+        SCHED_FIFO priority (1 ... 99) of ur_rtde's own threads; 0 = normal scheduling.
     control_factory, receive_factory : callable(hostname, frequency), optional
         Build the ur_rtde interfaces (defaults: the real ``RTDEControlInterface`` /
         ``RTDEReceiveInterface``); a test double at the ur_rtde boundary goes here.
@@ -165,7 +170,7 @@ class RtdeBackend(RobotBackend):
 
     def __init__(self, *, robot_ip, lookahead_time=0.1, gain=300.0, connect_timeout=2.0, frequency=500.0,
                  payload_mass=None, payload_cog=(0.0, 0.0, 0.0), watchdog_frequency=10.0, stop_deceleration=2.0,
-                 gripper=None, control_factory=None, receive_factory=None, probe=True):
+                 gripper=None, rt_priority=0, control_factory=None, receive_factory=None, probe=True):
         self.robot_ip = validate_robot_ip(robot_ip)
         if not 0.03 <= lookahead_time <= 0.2:
             raise ValueError(f'rtde.lookahead_time must be in [0.03, 0.2] s, got {lookahead_time}')
@@ -184,8 +189,11 @@ class RtdeBackend(RobotBackend):
         self.watchdog_frequency = float(watchdog_frequency)
         self.stop_deceleration = float(stop_deceleration)
         self.gripper = gripper
-        self._control_factory = control_factory or _default_control_factory
-        self._receive_factory = receive_factory or _default_receive_factory
+        if not 0 <= int(rt_priority) <= 99:
+            raise ValueError(f'rtde.rt_priority must be in [0, 99], got {rt_priority}')
+        default_control, default_receive = _default_factories(int(rt_priority))
+        self._control_factory = control_factory or default_control
+        self._receive_factory = receive_factory or default_receive
         self._probe = probe
         self.control = None
         self.receive = None

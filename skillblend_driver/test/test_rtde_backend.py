@@ -254,6 +254,7 @@ def test_mode_switch_stops_the_previous_mode():
 
 @pytest.mark.parametrize('kwargs, match', [({'lookahead_time': 0.01}, 'lookahead_time'),
                                            ({'gain': 5000}, 'gain'),
+                                           ({'rt_priority': 120}, 'rt_priority'),
                                            ({'robot_ip': 'http://10.0.0.1:30004'}, 'neither'),
                                            ({'robot_ip': ''}, 'non-empty')])
 def test_bad_parameters(kwargs, match):
