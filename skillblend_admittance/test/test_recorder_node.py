@@ -194,3 +194,19 @@ def test_sqlite3_storage(launch_node, ros_node, tmp_path):
     assert glob.glob(os.path.join(res.bag_path, '*.db3'))
     indices, _, _ = read_joint_indices(res.bag_path)
     assert len(indices) == res.n_samples > 0
+
+
+def test_sigint_mid_demo_finishes_the_bag(launch_node, ros_node, tmp_path):
+    data = tmp_path / 'demos'
+    rec = launch_node('skillblend_admittance', 'recorder', {'data_dir': str(data)})
+    start, _ = clients(ros_node)
+    pub = Publisher(ros_node)
+    res = call_service(ros_node, start, start_request('Down_B', '0'))
+    assert res.success, res.message
+    wait_matched(ros_node, pub)
+    pub.run(0.6)   # less than one roll period: only the shutdown writes it
+    time.sleep(0.2)
+    assert rec.stop() == 0 and 'Traceback' not in rec.output()
+    indices, _, custom = read_joint_indices(res.bag_path)
+    assert indices == list(range(indices[0], pub.i)) and custom['demo_id'] == '0'
+    assert not os.path.exists(os.path.join(res.bag_path, '.partial'))
