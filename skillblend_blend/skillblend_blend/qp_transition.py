@@ -95,10 +95,22 @@ def build_problem(q0, v0, q1, v1, n_steps, dt, limits, objective='acceleration',
     c = np.zeros(dof * n)
     G1 = sp.kron(eye, D1, format='csc')
     G2 = sp.kron(eye, D2, format='csc')
-    G = sp.vstack([G1, -G1, G2, -G2], format='csc')
+    blocks = [G1, -G1, G2, -G2]
     vb = np.repeat(limits.velocity * dt, n - 1)
     ab = np.repeat(limits.acceleration * dt ** 2, n - 2)
-    h = np.concatenate([vb, vb, ab, ab])
+    rhs = [vb, vb, ab, ab]
+    if not exact_samples and n >= 4:
+        # The spline through coarse knots is free at the ends: bound the one-sided
+        # second-order acceleration (2 q0 - 5 q1 + 4 q2 - q3) / dt^2 there too.
+        E = np.zeros((2, n))
+        E[0, :4] = [2.0, -5.0, 4.0, -1.0]
+        E[1, -4:] = [-1.0, 4.0, -5.0, 2.0]
+        Ek = sp.kron(eye, sp.csc_matrix(E), format='csc')
+        blocks += [Ek, -Ek]
+        eb = np.repeat(limits.acceleration * dt ** 2, 2)
+        rhs += [eb, eb]
+    G = sp.vstack(blocks, format='csc')
+    h = np.concatenate(rhs)
     rows = np.zeros((4, n))
     rows[0, 0] = 1.0
     rows[2, n - 1] = 1.0
@@ -116,7 +128,7 @@ def build_problem(q0, v0, q1, v1, n_steps, dt, limits, objective='acceleration',
 
 
 def solve_transition(q0, v0, q1, v1, limits, dt, knot_dt=0.02, solver='clarabel', objective='acceleration',
-                     margin=0.05, growth=1.1, max_attempts=8, min_steps=4, min_duration=0.0):
+                     margin=0.05, growth=1.04, max_attempts=12, min_steps=4, min_duration=0.0):
     """Minimum-acceleration (or jerk) transition from (q0, v0) to (q1, v1) inside ``limits``.
 
     The QP is solved on knots spaced ``knot_dt`` (a multiple of ``dt``; measured: 0.02 s keeps
@@ -193,7 +205,7 @@ def solve_transition(q0, v0, q1, v1, limits, dt, knot_dt=0.02, solver='clarabel'
             last = violation
         else:
             last = f'{solver} found no solution (infeasible at {n_steps} knots)'
-        n_steps = int(np.ceil(n_steps * growth)) + 1
+        n_steps = int(np.ceil(n_steps * growth))
     raise TransitionError(f'no feasible QP transition after {max_attempts} attempts: {last}')
 
 

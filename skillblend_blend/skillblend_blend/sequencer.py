@@ -329,12 +329,20 @@ def _close(out, prev_cov, piece, nxt, gap, index, pieces, opts, limits, dt):
                                       '; '.join(detail)), len(out)
     v0, v1 = _end_velocity(out, dt, 'end'), _end_velocity(nxt, dt, 'start')
     if opts.qp_transition:
+        # Like the LSPB, the transition replaces up to blend_window skill samples each side
+        # (never samples of a rest piece), so it starts before the skill ends instead of after.
+        wa = 0 if pieces[index].rest else min(opts.blend_window, (len(out) - 1) // 2)
+        wb = 0 if piece.rest else min(opts.blend_window, (len(nxt) - 1) // 2)
+        qa, qb = out[:len(out) - wa], nxt[wb:]
         try:
-            tr = qp_transition.solve_transition(out[-1], v0, nxt[0], v1, limits, dt, knot_dt=opts.qp_knot_dt,
-                                                solver=opts.qp_solver, min_duration=floor)
+            tr = qp_transition.solve_transition(qa[-1], _end_velocity(qa, dt, 'end'), qb[0],
+                                                _end_velocity(qb, dt, 'start'), limits, dt,
+                                                knot_dt=opts.qp_knot_dt, solver=opts.qp_solver,
+                                                min_duration=floor)
             junction = Junction(index, before_name, after_name, gap, residual, method_prefix + 'qp_transition',
-                                tr.t[-1], '; '.join(detail + [f'{tr.attempts} solve(s), {tr.solve_time * 1e3:.1f} ms']))
-            return np.vstack([out, tr.q[1:-1]]), nxt, junction, len(out)
+                                tr.t[-1], '; '.join(detail + [f'window {max(wa, wb)}, {tr.attempts} solve(s), '
+                                                              f'{tr.solve_time * 1e3:.1f} ms']))
+            return np.vstack([qa, tr.q[1:-1]]), qb, junction, len(qa)
         except qp_transition.TransitionError as exc:
             errors.append(f'qp_transition: {exc}')
     if errors and np.abs(v0).max() + np.abs(v1).max() > 1e-6:
