@@ -243,19 +243,19 @@ class Study:
         return self.group.stop_all()
 
 
-def _plot(out, name, entry):
-    """Velocity/acceleration profiles, executed blended run against plain concatenation."""
+def _plot(out, name, entry, reference=None):
+    """Velocity/acceleration profiles of the executed run, beside the executed plain concatenation."""
     from skillblend_blend import plots
     from skillblend_bringup.cli import load_trajectory
 
     path = out / 'plots' / f'{name}.png'
     path.parent.mkdir(parents=True, exist_ok=True)
-    curves = []
-    if entry.get('executed_file'):
-        t, q, _ = load_trajectory(out / entry['executed_file'])
-        curves.append((f'{name} (executed)', t, q))
-    t, q, _ = load_trajectory(out / entry['planned_file'])
-    curves.append((f'{name} (planned)', t, q))
+    key = 'executed_file' if entry.get('executed_file') else 'planned_file'
+    t, q, _ = load_trajectory(out / entry[key])
+    curves = [(f'{name} ({key.split("_")[0]})', t, q)]
+    if reference is not None and reference is not entry and reference.get('executed_file'):
+        t, q, _ = load_trajectory(out / reference['executed_file'])
+        curves.append((f'{reference["name"]} (executed)', t, q))
     plots.plot_profiles(curves, path, title=f'{name}: joint velocity and acceleration')
     return str(path.relative_to(out))
 
@@ -329,7 +329,8 @@ def run(out, demos=None, n_demos=5, quick=False, experiments=None, data_dir=None
                      'options': dataclasses.asdict(options), 'description': description}
             entry.update(study.run_sequence(name, steps, options, check_a=not real))
             if entry.get('planned_file'):
-                entry['plot'] = _plot(out, name, entry)
+                reference = next((e for e in results['experiments'] if e['name'] == 'no_blend'), None)
+                entry['plot'] = _plot(out, name, entry, reference)
             results['experiments'].append(entry)
             m = entry.get('executed_metrics') or {}
             progress.say(f'{name}: {"ok" if entry["success"] else "FAILED: " + entry["message"]}; '
