@@ -2,7 +2,7 @@
 through skillblend_bringup.teach; the bags follow the operator's path and the lfd node learns from them.
 
 Tolerance on the path: 1 cm between the flange (DH forward kinematics of the recorded joint
-states) and the nominal path. Budget: the operator's lateral offset (<= 2 mm by its parameters),
+states) and the nominal path. Budget: the operator's lateral offset (<= 3 mm by its parameters),
 the hand's tracking lag under the 2.5 N dead band (closed-loop in-process runs of the same cores
 stay under 1.5 mm), ROS latency between /tcp_pose, the operator and /cmd_twist (a few ms at
 <= 0.12 m/s, ~1 mm) and the nominal DH model against the MuJoCo model (~2 mm, as on the real arm).

@@ -30,7 +30,7 @@ operator:
     variation:
       speed_min: 0.85           # speed factor range between repetitions
       speed_max: 1.15
-      max_offset: 0.002         # [m] lateral offset at mid-path (0 at both ends)
+      max_offset: 0.003         # [m] lateral offset at mid-path (0 at both ends; x 0.3 on the A paths)
       max_pauses: 2             # hesitation pauses per demo
       pause_min: 0.2            # [s]
       pause_max: 0.6            # [s]

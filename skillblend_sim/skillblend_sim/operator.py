@@ -4,7 +4,7 @@ The "hand" is a PD pull toward a target point moving along the path, plus the pu
 gives in the direction they want to go (feedforward of the admittance they feel), plus an
 orientation torque toward the path's orientation:
 
-* force  ``F = B + d · B̂ · (1 - exp(-|B| / f_0))`` with
+* force  ``F_i = B_i + d · sign(B_i) · (1 - exp(-|B_i| / f_0))`` per axis, with
   ``B = K (p_t - p) + D (v_t - v) + D_ff v_t + m a_t``: the pull, the damping ``D_ff`` and mass
   ``m`` a person feels, and the dead band ``d`` they learn to push through (so the hand also
   closes the last millimetres to the target instead of stalling at ``d / K``);
@@ -26,6 +26,8 @@ from scipy.spatial.transform import Rotation, Slerp
 
 #: Nominal durations [s] of the cell's skill paths (Up_B and Down_B as in the real demos).
 NOMINAL_DURATIONS = {'up_b': 6.0, 'down_b': 3.0, 'insert_a': 4.0, 'extract_a': 4.0}
+#: Lateral offsets are scaled down on the A paths: the peg has 1.5 mm clearance in A's hole.
+OFFSET_SCALE = {'up_b': 1.0, 'down_b': 1.0, 'insert_a': 0.3, 'extract_a': 0.3}
 
 
 @dataclasses.dataclass
@@ -240,10 +242,8 @@ class Operator:
                 return np.zeros(6)
         force = (k.stiffness * (pt - p) + k.damping * (vt - self.velocity) + k.feedforward_damping * vt
                  + k.feedforward_mass * at)
-        magnitude = np.linalg.norm(force)
-        if magnitude > 1e-12:
-            push = k.feedforward_dead_band * (1.0 - np.exp(-magnitude / k.feedforward_force))
-            force = force * (1.0 + push / magnitude)
+        # Per axis, as the F/T filter's dead band acts per axis: small lateral corrections get through too.
+        force = force + k.feedforward_dead_band * np.sign(force) * (1.0 - np.exp(-np.abs(force) / k.feedforward_force))
         error = (Rotation.from_quat(qt) * Rotation.from_quat(q).inv()).as_rotvec()
         torque = k.rot_stiffness * error + k.rot_damping * (wt - self.angular_velocity)
         v = self.plan.variation

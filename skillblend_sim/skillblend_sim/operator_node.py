@@ -39,7 +39,7 @@ HAND = (
 VARIATION = (
     ('variation.speed_min', 0.85, 'slowest speed factor'),
     ('variation.speed_max', 1.15, 'fastest speed factor'),
-    ('variation.max_offset', 0.002, 'largest lateral offset at mid-path [m]'),
+    ('variation.max_offset', 0.003, 'largest lateral offset at mid-path [m] (x 0.3 on the A paths)'),
     ('variation.max_pauses', 2, 'most hesitation pauses per demo'),
     ('variation.pause_min', 0.2, 'shortest pause [s]'),
     ('variation.pause_max', 0.6, 'longest pause [s]'),
@@ -142,7 +142,7 @@ class OperatorNode(Node):
         if request.variation:
             variation = op.draw_variation(
                 rng, positions[-1] - positions[0], speed_range=(v['speed_min'], v['speed_max']),
-                max_offset=v['max_offset'], max_pauses=int(v['max_pauses']),
+                max_offset=v['max_offset'] * op.OFFSET_SCALE.get(request.path, 1.0), max_pauses=int(v['max_pauses']),
                 pause_duration=(v['pause_min'], v['pause_max']), noise_force=v['noise_force'],
                 noise_torque=v['noise_torque'])
         else:
