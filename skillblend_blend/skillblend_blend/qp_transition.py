@@ -183,7 +183,7 @@ def solve_transition(q0, v0, q1, v1, limits, dt, knot_dt=0.02, solver='clarabel'
     inner = dataclasses.replace(limits, velocity=limits.velocity * (1 - margin),
                                 acceleration=limits.acceleration * (1 - margin))
     # Start a little above the continuous bound: the discrete problem is infeasible at it.
-    n_steps = max(int(np.ceil(T / (1 - margin) / h)) + 1, min_steps, int(np.ceil(min_duration / h - 1e-9)))
+    n_steps = max(int(np.ceil(T / (1 - margin) / h)), min_steps, int(np.ceil(min_duration / h - 1e-9)))
     total = 0.0
     last = 'not attempted'
     for attempt in range(1, max_attempts + 1):
