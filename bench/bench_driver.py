@@ -6,6 +6,8 @@
 - sim speed through the driver in fast mode (sim.real_time false): a 10 s trajectory through
   the action, real-time factor = trajectory time / wall time, against the named reference, the
   bare SimBackend loop (read_state + servo_j + wait_period) in this process, same run.
+The stream is measured twice: default scheduling and ``rt_priority`` 10 (the control thread
+SCHED_FIFO while paced in real time); the watchdog and fast-mode figures use the second driver.
 Usage: tools/env.sh python bench/bench_driver.py
 """
 import os
@@ -63,8 +65,25 @@ def backend_reference(seconds):
     return seconds / (time.perf_counter() - start)
 
 
+def measure_stream(node, times, stamps, label):
+    """Print rate and gaps of /joint_states over 5 s (received, and by the driver's stamps)."""
+    first = len(times)
+    spin_for(node, 5.0)
+    received = np.array(times[first:])
+    gaps = np.diff(received) * 1e3
+    rate = (len(received) - 1) / (received[-1] - received[0])
+    p99 = np.percentile(gaps, 99)
+    sent = np.diff(np.array(stamps[first:])) * 1e3
+    load = pathlib.Path('/proc/loadavg').read_text().split()[0]
+    print(f'[{label}] machine load average (1 min): {load} on {os.cpu_count()} cores')
+    print(f'[{label}] /joint_states rate: {rate:7.1f} Hz   target 500 Hz   ratio {rate / 500:5.2f}')
+    print(f'[{label}] received gap p50/p99/max: {np.percentile(gaps, 50):5.2f} / {p99:5.2f} / {gaps.max():6.2f} ms'
+          f'   target p99 <= 4 ms: {"met" if p99 <= 4.0 else "NOT met"}')
+    print(f'[{label}] driver stamp gap p50/p99/max: {np.percentile(sent, 50):5.2f} / '
+          f'{np.percentile(sent, 99):5.2f} / {sent.max():6.2f} ms (the driver side alone)')
+
+
 def main():
-    driver = ros_testing.NodeProcess('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': True})
     rclpy.init()
     node = rclpy.create_node('bench_driver')
     times, stamps, speeds, last_q = [], [], [], []
@@ -76,27 +95,23 @@ def main():
         last_q[:] = [np.array(msg.position)]
 
     node.create_subscription(JointState, '/joint_states', on_joints, 1000)
+    driver = None
     try:
-        if not spin_for(node, 30.0, lambda: len(times) > 10):
-            print('the driver published no /joint_states within 30 s')
-            return 1
-        spin_for(node, 1.0)
-
-        # 1. Stream rate and gaps, real time.
-        first = len(times)
-        spin_for(node, 5.0)
-        received = np.array(times[first:])
-        gaps = np.diff(received) * 1e3
-        rate = (len(received) - 1) / (received[-1] - received[0])
-        p99 = np.percentile(gaps, 99)
-        print(f'/joint_states rate:        {rate:7.1f} Hz   target 500 Hz   ratio {rate / 500:5.2f}')
-        print(f'/joint_states gap p50/p99/max: {np.percentile(gaps, 50):5.2f} / {p99:5.2f} / {gaps.max():5.2f} ms'
-              f'   target p99 <= 4 ms: {"met" if p99 <= 4.0 else "NOT met"}')
-        sent = np.diff(np.array(stamps[first:])) * 1e3
-        print(f'  same messages by driver publish stamps p50/p99/max: {np.percentile(sent, 50):5.2f} / '
-              f'{np.percentile(sent, 99):5.2f} / {sent.max():5.2f} ms (the driver side alone)')
-        load = pathlib.Path('/proc/loadavg').read_text().split()[0] if pathlib.Path('/proc/loadavg').exists() else '?'
-        print(f'  machine load average (1 min): {load} on {os.cpu_count()} cores')
+        # 1. Stream rate and gaps, real time: default scheduling, then the control thread SCHED_FIFO.
+        for label, priority in (('default scheduling', 0), ('rt_priority 10', 10)):
+            driver = ros_testing.NodeProcess('skillblend_driver', 'driver', {
+                'backend': 'sim', 'sim.real_time': True, 'rt_priority': priority})
+            mark = len(times)
+            if not spin_for(node, 30.0, lambda mark=mark: len(times) > mark + 10):
+                print('the driver published no /joint_states within 30 s')
+                return 1
+            spin_for(node, 1.0)
+            measure_stream(node, times, stamps, label)
+            if 'refused' in driver.output():
+                print(f'[{label}] SCHED_FIFO refused here (no CAP_SYS_NICE)')
+            if priority == 0:
+                driver.stop()
+                spin_for(node, 1.0)
 
         # 2. Watchdog stop latency.
         pub = node.create_publisher(TwistStamped, '/cmd_twist', 10)
@@ -150,7 +165,7 @@ def main():
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        code = driver.stop()
+        code = driver.stop() if driver is not None else 0
         if code != 0:
             print(f'driver exited {code}:\n{driver.output()[-2000:]}')
 

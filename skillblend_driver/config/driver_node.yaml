@@ -8,6 +8,8 @@ driver:
     start_tolerance: 0.05       # [rad] max |first trajectory point - current joint state| per joint
     watchdog_timeout: 0.05      # [s] twist commands older than this stop the arm
     feedback_rate: 25.0         # [Hz] ExecuteTrajectory feedback
+    rt_priority: 0              # [-] SCHED_FIFO priority 1 ... 99 of the control thread while paced in real time
+                                #     (and of ur_rtde's threads); 0 = normal scheduling (needs CAP_SYS_NICE)
     publish_rate: 500.0         # [Hz] max wall-clock rate of /joint_states, /tcp_pose, /wrench in sim fast mode
     twist:
       acceleration: 0.5         # [m/s^2] speedL acceleration
@@ -22,7 +24,6 @@ driver:
       payload_cog: [0.0, 0.0, 0.0]  # [m] payload centre of gravity from the flange
       watchdog_frequency: 10.0  # [Hz] robot-side RTDE watchdog minimum kick rate; 0 = off
       stop_deceleration: 2.0    # [m/s^2] servoStop / speedStop deceleration
-      rt_priority: 0            # [-] SCHED_FIFO priority 1 ... 99 of the control and ur_rtde threads; 0 = normal
       gripper:
         enabled: false          # Robotiq 2F-85 through its URCap socket server on robot_ip
         port: 63352             # URCap socket port

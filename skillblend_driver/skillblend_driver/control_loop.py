@@ -37,8 +37,9 @@ class LoopOptions:
     reconnect_interval : float
         Seconds between connection attempts while disconnected.
     rt_priority : int
-        SCHED_FIFO priority (1 ... 99) of the loop thread; 0 = normal scheduling. Only for a
-        loop that sleeps every period (the real arm): a fast-mode sim would hog a core.
+        SCHED_FIFO priority (1 ... 99) of the loop thread while it is paced in real time; 0 =
+        normal scheduling. A backend whose ``real_time`` is False (sim fast mode, which never
+        sleeps) runs with normal scheduling, so it cannot hog a core.
     """
 
     watchdog_timeout: float = 0.05
@@ -123,6 +124,8 @@ class ControlLoop:
         self._next_objects = 0.0
         self.cycles = 0
         self.fault = 'not connected yet'
+        self._realtime_scheduling = False
+        self._scheduling_refused = False
 
     # -- thread-safe API (any thread) ---------------------------------------------------------
     @property
@@ -218,14 +221,25 @@ class ControlLoop:
         self.backend.set_gripper(position)
 
     # -- loop thread -------------------------------------------------------------------------
-    def _run(self):
-        if self.options.rt_priority > 0:
-            try:
+    def _apply_scheduling(self):
+        """SCHED_FIFO while paced in real time (if asked for), normal scheduling otherwise."""
+        want = self.options.rt_priority > 0 and getattr(self.backend, 'real_time', True)
+        if want == self._realtime_scheduling or self._scheduling_refused:
+            return
+        try:
+            if want:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.options.rt_priority))
-            except (OSError, AttributeError) as exc:
-                self._log('warn', f'control thread keeps normal scheduling (SCHED_FIFO '
-                                  f'{self.options.rt_priority} refused: {exc})')
+            else:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            self._realtime_scheduling = want
+        except (OSError, AttributeError) as exc:
+            self._scheduling_refused = True
+            self._log('warn', f'control thread keeps normal scheduling (SCHED_FIFO '
+                              f'{self.options.rt_priority} refused: {exc})')
+
+    def _run(self):
         while self._running.is_set():
+            self._apply_scheduling()
             if not self._connected:
                 self._try_connect()
                 continue

@@ -35,6 +35,8 @@ PARAMETERS = (
     ('start_tolerance', 0.05, 'max |first point - current joint state| per joint [rad]', True),
     ('watchdog_timeout', 0.05, 'twist commands older than this stop the arm [s]', False),
     ('feedback_rate', 25.0, 'action feedback rate [Hz]', False),
+    ('rt_priority', 0, 'SCHED_FIFO priority 1 ... 99 of the control thread when paced in real time '
+     '(and of the ur_rtde threads); 0 = normal scheduling', False),
     ('publish_rate', 500.0, 'max wall-clock rate of the state topics when sim.real_time is false [Hz]', False),
     ('twist.acceleration', 0.5, 'speedL acceleration [m/s^2]', True),
     ('twist.max_linear_speed', 0.5, 'commanded linear speeds above this are scaled down [m/s]', False),
@@ -47,7 +49,6 @@ PARAMETERS = (
     ('rtde.payload_cog', [0.0, 0.0, 0.0], 'payload centre of gravity from the flange [m]', False),
     ('rtde.watchdog_frequency', 10.0, 'robot-side RTDE watchdog minimum frequency [Hz]; 0 = off', False),
     ('rtde.stop_deceleration', 2.0, 'servoStop/speedStop deceleration [m/s^2]', False),
-    ('rtde.rt_priority', 0, 'SCHED_FIFO priority 1 ... 99 of the control and ur_rtde threads; 0 = normal', False),
     ('rtde.gripper.enabled', False, 'Robotiq 2F-85 through its URCap socket on robot_ip', False),
     ('rtde.gripper.port', 63352, 'Robotiq URCap socket port', False),
     ('rtde.gripper.timeout', 1.0, 'timeout of each gripper command [s]', False),
@@ -87,7 +88,7 @@ def _make_backend(p):
                 connect_timeout=p['rtde.connect_timeout'], frequency=p['control_rate'],
                 payload_mass=p['rtde.payload_mass'] if p['rtde.payload_mass'] >= 0 else None,
                 payload_cog=p['rtde.payload_cog'], watchdog_frequency=p['rtde.watchdog_frequency'],
-                stop_deceleration=p['rtde.stop_deceleration'], gripper=gripper, rt_priority=p['rtde.rt_priority'])
+                stop_deceleration=p['rtde.stop_deceleration'], gripper=gripper, rt_priority=p['rt_priority'])
         except ValueError as exc:
             raise SystemExit(f'driver: bad rtde parameters: {exc}') from exc
     raise SystemExit(f'driver: unknown backend {p["backend"]!r}; use "sim" or "rtde"')
@@ -125,7 +126,7 @@ class DriverNode(Node):
                               external_wrench_timeout=self.p['sim.external_wrench_timeout'],
                               object_rate=self.p['sim.object_rate'],
                               reconnect_interval=self.p['rtde.reconnect_interval'],
-                              rt_priority=0 if self.is_sim else self.p['rtde.rt_priority'])
+                              rt_priority=self.p['rt_priority'])
         self.loop = ControlLoop(self.backend, options, on_state=self.publish_state,
                                 on_objects=self.publish_objects if self.is_sim else None, log=self._log)
 

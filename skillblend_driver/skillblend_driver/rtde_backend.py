@@ -190,7 +190,7 @@ class RtdeBackend(RobotBackend):
         self.stop_deceleration = float(stop_deceleration)
         self.gripper = gripper
         if not 0 <= int(rt_priority) <= 99:
-            raise ValueError(f'rtde.rt_priority must be in [0, 99], got {rt_priority}')
+            raise ValueError(f'rt_priority must be in [0, 99], got {rt_priority}')
         default_control, default_receive = _default_factories(int(rt_priority))
         self._control_factory = control_factory or default_control
         self._receive_factory = receive_factory or default_receive

@@ -171,3 +171,30 @@ def test_requests_run_in_the_loop_and_errors_come_back():
     assert isinstance(results['error'], ZeroDivisionError)
     with pytest.raises(TimeoutError, match='did not run the request'):
         loop.call(lambda backend: None, timeout=0.05)
+
+
+def test_fifo_scheduling_only_while_paced_in_real_time():
+    import os
+    import threading
+
+    backend = Follower()
+    backend.real_time = True
+    logs = []
+    loop = ControlLoop(backend, LoopOptions(rt_priority=5), log=lambda level, message: logs.append(message))
+    policies = []
+
+    def body():
+        loop._apply_scheduling()
+        policies.append(os.sched_getscheduler(0))
+        backend.real_time = False  # sim fast mode never sleeps: back to normal scheduling
+        loop._apply_scheduling()
+        policies.append(os.sched_getscheduler(0))
+
+    thread = threading.Thread(target=body)
+    thread.start()
+    thread.join()
+    if loop._scheduling_refused:  # no CAP_SYS_NICE here: a warning, and the loop runs on
+        assert 'refused' in logs[0]
+        assert policies == [os.SCHED_OTHER, os.SCHED_OTHER]
+    else:
+        assert policies == [os.SCHED_FIFO, os.SCHED_OTHER]
