@@ -263,6 +263,16 @@ def test_external_wrench_is_applied_and_removed_when_stale(launch_node, ros_node
     np.testing.assert_allclose(conversions.wrench_to_array(listener.wrench)[:3], push[:3], atol=1.5)
     listener.spin(0.3)  # nothing published: stale after 50 ms
     np.testing.assert_allclose(conversions.wrench_to_array(listener.wrench)[:3], 0.0, atol=1.5)
+    # Zeroing under the push takes it as the bias: the push then reads ~0, its removal -push.
+    timer = ros_node.create_timer(0.01, lambda: pub.publish(conversions.array_to_wrench(push, frame_id='base')))
+    listener.spin(0.3)
+    np.testing.assert_allclose(conversions.wrench_to_array(listener.wrench)[:3], push[:3], atol=1.5)
+    assert call_service(ros_node, ros_node.create_client(Trigger, '/driver/zero_ft_sensor'), Trigger.Request()).success
+    listener.spin(0.3)
+    np.testing.assert_allclose(conversions.wrench_to_array(listener.wrench)[:3], 0.0, atol=1.5)
+    ros_node.destroy_timer(timer)
+    listener.spin(0.3)
+    np.testing.assert_allclose(conversions.wrench_to_array(listener.wrench)[:3], -push[:3], atol=1.5)
 
 
 def test_sigint_exits_cleanly_and_real_time_switch_at_run_time(launch_node, ros_node):
@@ -279,9 +289,14 @@ def test_sigint_exits_cleanly_and_real_time_switch_at_run_time(launch_node, ros_
     assert response.results[0].successful
     # Fast mode: 4 s of motion take less wall clock than in real time (typically ~1 s).
     t0 = time.monotonic()
+    n0 = len(listener.joint_times)
     accepted, result, _, _ = execute(ros_node, cosine_trajectory(listener.q[-1], [0.2] * 6, 4.0))
+    wall = time.monotonic() - t0
     assert result.success, result.message
-    assert time.monotonic() - t0 < 3.6
+    assert wall < 3.6
+    # Every step is in the result, but /joint_states stays at most ~500 Hz of wall clock.
+    assert len(result.executed.points) >= 2000
+    assert len(listener.joint_times) - n0 < 550 * wall + 20
     read_only = call_service(ros_node, client, SetParameters.Request(parameters=[
         Parameter(name='backend', value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='rtde'))]))
     assert not read_only.results[0].successful
