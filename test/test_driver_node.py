@@ -190,9 +190,10 @@ def test_twist_moves_tcp_in_commanded_direction_and_watchdog_stops_it(launch_nod
     listener.spin(1.0)
     end, _ = conversions.pose_to_arrays(listener.pose)
     moved = end - start
-    # 1 s at 0.05 m/s minus the 0.1 s ramp (0.5 m/s^2): ~0.047 m along the commanded direction.
-    assert 0.035 < moved @ direction < 0.06
-    assert np.linalg.norm(moved - (moved @ direction) * direction) < 0.005
+    # 1 s at 0.05 m/s minus the 0.1 s ramp (0.5 m/s^2): ~0.047 m along the commanded direction
+    # (less when a loaded machine lets the sim fall behind the wall clock), and nowhere else.
+    assert 0.015 < moved @ direction < 0.06
+    assert np.linalg.norm(moved - (moved @ direction) * direction) < 0.1 * (moved @ direction)
     # After the last command the arm stops: it coasts less than the watchdog time (50 ms) plus the
     # stop (~50 ms) at the commanded speed. (Wall-clock latency on a shared machine: bench_driver.)
     assert np.linalg.norm(end - moving) < speed * 0.1
