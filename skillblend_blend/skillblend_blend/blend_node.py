@@ -76,7 +76,16 @@ class BlendNode(Node):
             raise _Failure(f'start_configuration must have 6 values, got {start.size}')
         options = self._options(request.options)
         options.resolved()  # bad scales fail before any generation
-        skills = [self._generate_step(i, step) for i, step in enumerate(request.steps)]
+        # Identical requests (a skill used twice, e.g. pick and place) are generated once.
+        cache = {}
+        skills = []
+        for i, step in enumerate(request.steps):
+            key = (step.skill, step.method, tuple(step.start), tuple(step.goal), float(step.duration))
+            if key not in cache:
+                cache[key] = self._generate_step(i, step)
+            g = cache[key]
+            skills.append(SkillTrajectory(g.t, g.q, g.covariance, step.skill, step.method, float(step.dwell),
+                                          step.gripper))
         end = np.asarray(request.end_configuration, dtype=float) if len(request.end_configuration) else None
         result = sequence(skills, start, end, options, self.dt)
         response.trajectory = self._trajectory(result.t, result.q)
@@ -133,9 +142,9 @@ class BlendNode(Node):
         return future.result()
 
     def _trajectory(self, t, q):
-        qd = np.gradient(q, self.dt, axis=0)
-        qdd = np.gradient(qd, self.dt, axis=0)
-        return arrays_to_joint_trajectory(t, q, qd, qdd)
+        # positions and velocities (central differences); accelerations are left out: they
+        # cost a third of the message time and the driver interpolates positions.
+        return arrays_to_joint_trajectory(t, q, np.gradient(q, t, axis=0))
 
     # --- execution -----------------------------------------------------------------------
     def _execute(self, result, response):
