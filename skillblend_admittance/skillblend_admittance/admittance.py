@@ -201,7 +201,7 @@ def update(params, state, wrench, dt):
     omega = Ad_o[1, 1] * omega0 + Bd_o[1] * torque
     # Integrate the orientation with the step-average ω (exact for the first-order response).
     theta = Ad_o[0, 1] * omega0 + Bd_o[0] * torque
-    q = quaternion_exp_step(dq, theta / dt, dt)
+    q = quaternion_exp_step(dq, theta / dt, dt) if np.any(theta) else dq
     new = AdmittanceState(position=x[0], velocity=x[1], quaternion=q, angular_velocity=omega)
     return new, np.concatenate([x[1], omega])
 

@@ -112,6 +112,8 @@ class FtFilter:
         self._lowpass = None
 
     def gravity(self, quaternion):
+        if self.params.tool_mass == 0.0:
+            return np.zeros(6)  # no tool configured: skip the rotation (this runs at 500 Hz)
         return tool_gravity_wrench(self.params.tool_mass, self.params.tool_cog, quaternion)
 
     def compensate(self, raw, quaternion):
