@@ -78,6 +78,7 @@ def execute(node, trajectory, cancel_after=None, timeout=60.0):
     """Send a goal; return (accepted, result, status, feedback list)."""
     client = ActionClient(node, ExecuteTrajectory, '/driver/execute_trajectory')
     assert client.wait_for_server(timeout_sec=30.0), '/driver/execute_trajectory not offered'
+    wait_for(lambda: False, node, 0.3)  # a new client: let DDS match the goal service's reply path
     feedback = []
     future = client.send_goal_async(ExecuteTrajectory.Goal(trajectory=trajectory),
                                     feedback_callback=lambda msg: feedback.append(msg.feedback))

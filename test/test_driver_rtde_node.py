@@ -26,6 +26,9 @@ def test_rtde_driver_without_robot_stays_up_and_refuses_motion(launch_node, ros_
                                                          'rtde.reconnect_interval': 0.5})
     client = ActionClient(ros_node, ExecuteTrajectory, '/driver/execute_trajectory')
     assert client.wait_for_server(timeout_sec=30.0)
+    # The server is discovered before its goal service can answer this client (DDS matching):
+    # give the matching a moment, as nothing else (no robot, no state topics) signals readiness.
+    wait_for(lambda: False, ros_node, 1.0)
     t = np.array([0.0, 1.0])
     goal = ExecuteTrajectory.Goal(trajectory=conversions.arrays_to_joint_trajectory(t, [ur5e.HOME, ur5e.HOME]))
     future = client.send_goal_async(goal)
