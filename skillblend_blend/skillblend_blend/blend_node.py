@@ -5,6 +5,7 @@ Only message translation and service/action plumbing; the work is in
 in a ReentrantCallbackGroup on a MultiThreadedExecutor and every wait has a timeout.
 """
 import threading
+import time
 
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
@@ -79,6 +80,7 @@ class BlendNode(Node):
         # Identical requests (a skill used twice, e.g. pick and place) are generated once.
         cache = {}
         skills = []
+        clock = [time.perf_counter()]
         for i, step in enumerate(request.steps):
             key = (step.skill, step.method, tuple(step.start), tuple(step.goal), float(step.duration))
             if key not in cache:
@@ -87,10 +89,15 @@ class BlendNode(Node):
             skills.append(SkillTrajectory(g.t, g.q, g.covariance, step.skill, step.method, float(step.dwell),
                                           step.gripper))
         end = np.asarray(request.end_configuration, dtype=float) if len(request.end_configuration) else None
+        clock.append(time.perf_counter())
         result = sequence(skills, start, end, options, self.dt)
+        clock.append(time.perf_counter())
         response.trajectory = self._trajectory(result.t, result.q)
         response.metrics = metrics_message(result.t, result.q)
         response.unblended_metrics = metrics_message(result.plain_t, result.plain_q)
+        clock.append(time.perf_counter())
+        self.get_logger().info(f'{len(cache)} generate call(s) {clock[1] - clock[0]:.3f} s, sequencing '
+                               f'{clock[2] - clock[1]:.3f} s, response {clock[3] - clock[2]:.3f} s')
         summary = ', '.join(f'{j.before}->{j.after}: {j.method} (gap {j.gap:.3f}, residual {j.residual:.3f} rad)'
                             for j in result.junctions)
         response.message = f'{len(result.t)} points, {result.t[-1]:.2f} s; {summary}'
@@ -173,7 +180,9 @@ class BlendNode(Node):
                 if not res.success:
                     raise _Failure(f'execution of segment {k} failed: {res.message}')
             if k < len(result.events):
-                self._set_gripper(result.events[k].action)
+                event = result.events[k]
+                self._set_gripper(event.action)
+                response.message += f'; gripper {event.action} at {event.time:.3f} s: done'
         response.max_tracking_error = worst
         if executed_t:
             t = np.concatenate(executed_t)

@@ -77,3 +77,39 @@ def test_missing_lfd_is_reported(launch_node, ros_node):
     r = call_service(ros_node, seq, SequenceSkills.Request(steps=[SkillStep(skill='x', method='dmp')],
                                                            start_configuration=ur5e.HOME.tolist()), 30)
     assert not r.success and 'lfd node not reachable' in r.message
+
+
+def test_execute_on_the_sim_driver_with_a_gripper_event(tmp_path, launch_node, ros_node):
+    from sensor_msgs.msg import JointState
+    from skillblend_msgs.msg import BlendOptions, SkillStep
+    from skillblend_msgs.srv import LearnSkill, SequenceSkills
+    data = tmp_path / 'data'
+    write_demos(data)
+    launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': False})
+    launch_node('skillblend_lfd', 'lfd', {'skill_dir': str(tmp_path / 'skills'), 'data_dir': str(data)})
+    launch_node('skillblend_blend', 'blend')
+    latest = {}
+    ros_node.create_subscription(JointState, '/joint_states', lambda m: latest.__setitem__('q', m), 10)
+    learn = ros_node.create_client(LearnSkill, '/lfd/learn_skill')
+    seq = ros_node.create_client(SequenceSkills, '/blend/sequence_skills')
+    for skill in ('reach', 'back'):
+        r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method='gmr', demos=[skill]), 120)
+        assert r.success, r.message
+    from ros_testing import wait_for
+    assert wait_for(lambda: 'q' in latest, ros_node, 30.0)
+    start = np.array(latest['q'].position)
+    steps = [SkillStep(skill='reach', method='gmr', gripper='close'), SkillStep(skill='back', method='gmr')]
+    req = SequenceSkills.Request(steps=steps, start_configuration=start.tolist(),
+                                 end_configuration=start.tolist(), options=BlendOptions(), execute=True)
+    res = call_service(ros_node, seq, req, 180)
+    assert res.success, res.message
+    t_plan, q_plan, _, _ = joint_trajectory_to_arrays(res.trajectory)
+    t, q, _, _ = joint_trajectory_to_arrays(res.executed)
+    assert len(t) > 0.9 * len(t_plan) and np.all(np.diff(t) > 0)
+    assert res.executed_metrics.n_points == len(t)
+    assert res.executed_metrics.duration == pytest.approx(t[-1] - t[0])
+    assert res.max_tracking_error < 0.02
+    assert 'gripper close at' in res.message and res.message.endswith('done')
+    assert np.abs(q[-1] - start).max() < 0.02
+    assert wait_for(lambda: False, ros_node, 0.2) is False
+    assert np.abs(np.array(latest['q'].position) - start).max() < 0.02
