@@ -81,6 +81,7 @@ def test_missing_lfd_is_reported(launch_node, ros_node):
 
 def test_execute_on_the_sim_driver_with_a_gripper_event(tmp_path, launch_node, ros_node):
     from sensor_msgs.msg import JointState
+
     from skillblend_msgs.msg import BlendOptions, SkillStep
     from skillblend_msgs.srv import LearnSkill, SequenceSkills
     data = tmp_path / 'data'
