@@ -88,3 +88,27 @@ def test_all_flags_off_means_defaults_and_bad_options():
     bad[0].q[10, 2] = np.nan
     with pytest.raises(SequenceError, match='NaN'):
         sequence(bad, ur5e.HOME)
+
+
+def test_without_time_parameterisation_bridges_take_at_least_the_baseline_time():
+    from skillblend_blend.time_parameterization import trapezoid_move
+    steps = skills(True)
+    fast = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT)
+    slow = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(time_parameterize=False), DT)
+    limits = Limits.ur5e()
+    for j_fast, j_slow in zip(fast.junctions, slow.junctions):
+        if j_slow.method.endswith('qp_transition'):
+            # the rest-to-rest trapezoid over the same residual gap (the baseline's move) is the floor
+            assert j_slow.duration >= j_fast.duration - 1e-9
+    first = slow.junctions[0]
+    floor = trapezoid_move(ur5e.HOME, steps[0].q[0], limits, DT)[0][-1]
+    assert first.duration >= floor - 1e-9
+    assert slow.t[-1] >= fast.t[-1]
+
+
+def test_core_imports_without_rclpy():
+    import subprocess
+    import sys
+    code = ('import sys, skillblend_blend.sequencer, skillblend_blend.plots; '
+            'assert "rclpy" not in sys.modules, "core imported rclpy"')
+    assert subprocess.run([sys.executable, '-c', code]).returncode == 0
