@@ -18,7 +18,8 @@ driver:
     rtde:
       lookahead_time: 0.1       # [s] servoJ lookahead, 0.03 ... 0.2
       gain: 300.0               # [-] servoJ proportional gain, 100 ... 2000
-      connect_timeout: 2.0      # [s] connection timeout (probes and each interface)
+      connect_timeout: 5.0      # [s] connection timeout (probes, and each ur_rtde interface: uploading
+                                #     the control script takes a moment on a real controller)
       reconnect_interval: 2.0   # [s] between reconnection attempts
       payload_mass: -1.0        # [kg] set on connect; negative = keep the controller's setting
       payload_cog: [0.0, 0.0, 0.0]  # [m] payload centre of gravity from the flange

@@ -43,7 +43,7 @@ PARAMETERS = (
     ('twist.max_angular_speed', 1.5, 'commanded angular speeds above this are scaled down [rad/s]', False),
     ('rtde.lookahead_time', 0.1, 'servoJ lookahead time [s], 0.03 ... 0.2', False),
     ('rtde.gain', 300.0, 'servoJ proportional gain, 100 ... 2000', False),
-    ('rtde.connect_timeout', 2.0, 'connection timeout [s]', False),
+    ('rtde.connect_timeout', 5.0, 'connection timeout [s] (probes, and each ur_rtde interface)', False),
     ('rtde.reconnect_interval', 2.0, 'time between reconnection attempts [s]', False),
     ('rtde.payload_mass', -1.0, 'payload set on connect [kg]; negative = leave the controller setting', False),
     ('rtde.payload_cog', [0.0, 0.0, 0.0], 'payload centre of gravity from the flange [m]', False),

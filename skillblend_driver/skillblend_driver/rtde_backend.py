@@ -99,24 +99,36 @@ def probe_dashboard(host, timeout, port=DASHBOARD_PORT):
 def construct_with_timeout(factory, timeout, what):
     """Run ``factory()`` in a daemon thread; its result, or ConnectionError after ``timeout`` [s].
 
-    ur_rtde raises RuntimeError when nothing answers: that becomes a ConnectionError too.
+    ur_rtde raises RuntimeError when nothing answers: that becomes a ConnectionError too. A
+    result that arrives after the caller gave up is disconnected, so no interface is orphaned.
     """
-    outcome = {}
+    outcome = {'abandoned': False}
+    lock = threading.Lock()
 
     def work():
         try:
-            outcome['value'] = factory()
+            value = factory()
         except BaseException as exc:  # reported to the caller below
-            outcome['error'] = exc
+            with lock:
+                outcome['error'] = exc
+            return
+        with lock:
+            outcome['value'] = value
+            orphan = outcome['abandoned']
+        if orphan and hasattr(value, 'disconnect'):
+            value.disconnect()
 
     thread = threading.Thread(target=work, name=f'connect {what}', daemon=True)
     thread.start()
     thread.join(timeout)
-    if thread.is_alive():
-        raise ConnectionError(f'{what} did not connect within connect_timeout = {timeout} s')
-    if 'error' in outcome:
-        raise ConnectionError(f'{what} failed to connect: {outcome["error"]}') from outcome['error']
-    return outcome['value']
+    with lock:
+        # A constructor holding the GIL can make join() report a timeout although it has finished.
+        if 'value' in outcome:
+            return outcome['value']
+        if 'error' not in outcome:
+            outcome['abandoned'] = True
+            raise ConnectionError(f'{what} did not connect within connect_timeout = {timeout} s')
+    raise ConnectionError(f'{what} failed to connect: {outcome["error"]}') from outcome['error']
 
 
 def _default_factories(rt_priority):
@@ -168,7 +180,7 @@ class RtdeBackend(RobotBackend):
         Probe the RTDE and dashboard ports before constructing (see the module docstring).
     """
 
-    def __init__(self, *, robot_ip, lookahead_time=0.1, gain=300.0, connect_timeout=2.0, frequency=500.0,
+    def __init__(self, *, robot_ip, lookahead_time=0.1, gain=300.0, connect_timeout=5.0, frequency=500.0,
                  payload_mass=None, payload_cog=(0.0, 0.0, 0.0), watchdog_frequency=10.0, stop_deceleration=2.0,
                  gripper=None, rt_priority=0, control_factory=None, receive_factory=None, probe=True):
         self.robot_ip = validate_robot_ip(robot_ip)

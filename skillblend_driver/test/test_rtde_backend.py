@@ -403,3 +403,19 @@ def test_control_interface_failure_releases_the_receive_interface():
     assert not made['receive'].connected and backend.receive is None
     with pytest.raises(RuntimeError, match='not connected'):
         backend.servo_j(ur5e.HOME)
+
+
+def test_an_interface_finished_after_the_timeout_is_disconnected():
+    class Slow:
+        disconnected = threading.Event()
+
+        def disconnect(self):
+            self.disconnected.set()
+
+    def slow_factory():
+        time.sleep(0.3)
+        return Slow()
+
+    with pytest.raises(ConnectionError, match='within connect_timeout = 0.05 s'):
+        construct_with_timeout(slow_factory, 0.05, 'slow interface')
+    assert Slow.disconnected.wait(2.0)  # not left connected behind the caller's back
