@@ -284,6 +284,10 @@ class RtdeBackend(RobotBackend):
         """The latest state; ``connected``/``protective_stop`` report faults, which block commands."""
         connected = (self.control is not None and self.receive is not None
                      and self.receive.isConnected() and self.control.isConnected())
+        if connected:
+            q = np.asarray(self.receive.getActualQ(), dtype=float)
+            pose = np.asarray(self.receive.getActualTCPPose(), dtype=float)
+            connected = q.shape == (6,) and pose.shape == (6,)  # no data streamed yet: not usable
         self._connected = connected
         if not connected:
             self._fault = f'connection to the UR controller at {self.robot_ip} lost'
@@ -297,7 +301,6 @@ class RtdeBackend(RobotBackend):
             return RobotState(time=last.time, q=last.q, qd=np.zeros(6), tcp_position=last.tcp_position,
                               tcp_quaternion=last.tcp_quaternion, wrench=last.wrench, gripper=last.gripper,
                               protective_stop=last.protective_stop, connected=False)
-        pose = np.asarray(self.receive.getActualTCPPose(), dtype=float)
         safety_mode = int(self.receive.getSafetyMode())
         stopped = bool(self.receive.isProtectiveStopped() or self.receive.isEmergencyStopped()
                        or safety_mode not in _SAFE_MODES)
@@ -308,7 +311,7 @@ class RtdeBackend(RobotBackend):
             self._mode = None
         state = RobotState(
             time=float(self.receive.getTimestamp()),
-            q=np.asarray(self.receive.getActualQ(), dtype=float),
+            q=q,
             qd=np.asarray(self.receive.getActualQd(), dtype=float),
             tcp_position=pose[:3],
             tcp_quaternion=Rotation.from_rotvec(pose[3:]).as_quat(),

@@ -419,3 +419,12 @@ def test_an_interface_finished_after_the_timeout_is_disconnected():
     with pytest.raises(ConnectionError, match='within connect_timeout = 0.05 s'):
         construct_with_timeout(slow_factory, 0.05, 'slow interface')
     assert Slow.disconnected.wait(2.0)  # not left connected behind the caller's back
+
+
+def test_no_data_yet_counts_as_not_connected():
+    backend, _, receive = make_backend()
+    receive.q = []  # ur_rtde returns empty vectors before the first package
+    state = backend.read_state()
+    assert not state.connected
+    with pytest.raises(RuntimeError, match='lost'):
+        backend.servo_j(ur5e.HOME)
