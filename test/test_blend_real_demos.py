@@ -21,6 +21,10 @@ from ros_testing import ROOT, call_service
 
 from skillblend_driver import ur5e
 from skillblend_driver.conversions import joint_trajectory_to_arrays
+from skillblend_msgs.msg import BlendOptions
+
+#: every joining method on (all flags false means plain concatenation)
+FULL_OPTIONS = BlendOptions(parabolic_blend=True, gmr_tolerance=True, qp_transition=True, time_parameterize=True)
 
 pytestmark = pytest.mark.integration
 DT = 0.002
@@ -32,7 +36,7 @@ PLANS = {
 
 
 def test_object_b_sequence(shared_demos, tmp_path, launch_node, ros_node):
-    from skillblend_msgs.msg import BlendOptions, SkillStep
+    from skillblend_msgs.msg import SkillStep
     from skillblend_msgs.srv import LearnSkill, SequenceSkills
     data = tmp_path / 'data'
     exe = ROOT / 'install' / 'skillblend_lfd' / 'lib' / 'skillblend_lfd' / 'skillblend-import'
@@ -54,7 +58,7 @@ def test_object_b_sequence(shared_demos, tmp_path, launch_node, ros_node):
     for plan, methods in PLANS.items():
         steps = [SkillStep(skill=s, method=m) for s, m in zip(['Up_B', 'Down_B', 'Up_B', 'Down_B'], methods)]
         req = SequenceSkills.Request(steps=steps, start_configuration=ur5e.HOME.tolist(),
-                                     end_configuration=ur5e.HOME.tolist(), options=BlendOptions())
+                                     end_configuration=ur5e.HOME.tolist(), options=FULL_OPTIONS)
         res = call_service(ros_node, seq, req, 120)
         assert res.success, res.message
         t, q, _, _ = joint_trajectory_to_arrays(res.trajectory)

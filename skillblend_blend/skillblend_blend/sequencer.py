@@ -65,7 +65,8 @@ class SkillTrajectory:
 class SequenceOptions:
     """skillblend_msgs/msg/BlendOptions as a dataclass (0 = default for the numbers).
 
-    All four method flags false (a default-constructed message) means all of them on.
+    All four method flags false means no joining method: every junction is the plain rest-to-rest
+    move, i.e. the result equals the plain concatenation (the study's "no blend" case).
     """
 
     parabolic_blend: bool = True
@@ -84,8 +85,6 @@ class SequenceOptions:
     def resolved(self):
         """Copy with defaults filled in and values validated (raises SequenceError)."""
         out = dataclasses.replace(self)
-        if not (out.parabolic_blend or out.gmr_tolerance or out.qp_transition or out.time_parameterize):
-            out.parabolic_blend = out.gmr_tolerance = out.qp_transition = out.time_parameterize = True
         if out.blend_window < 0:
             raise SequenceError(f'blend_window must be >= 0 (0 = default {DEFAULT_BLEND_WINDOW})')
         out.blend_window = out.blend_window or DEFAULT_BLEND_WINDOW

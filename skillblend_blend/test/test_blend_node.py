@@ -5,6 +5,10 @@ from ros_testing import call_service
 
 from skillblend_driver import ur5e
 from skillblend_driver.conversions import joint_trajectory_to_arrays
+from skillblend_msgs.msg import BlendOptions
+
+#: every joining method on (all flags false means plain concatenation)
+FULL_OPTIONS = BlendOptions(parabolic_blend=True, gmr_tolerance=True, qp_transition=True, time_parameterize=True)
 
 pytestmark = pytest.mark.integration
 DT = 0.002
@@ -38,7 +42,7 @@ def test_sequence_through_real_lfd(tmp_path, launch_node, ros_node):
             assert r.success, r.message
     steps = [SkillStep(skill='reach', method='dmp'), SkillStep(skill='back', method='gmr', gripper='open')]
     req = SequenceSkills.Request(steps=steps, start_configuration=ur5e.HOME.tolist(),
-                                 end_configuration=ur5e.HOME.tolist(), options=BlendOptions())
+                                 end_configuration=ur5e.HOME.tolist(), options=FULL_OPTIONS)
     res = call_service(ros_node, seq, req, 60)
     assert res.success, res.message
     t, q, qd, _ = joint_trajectory_to_arrays(res.trajectory)
@@ -82,7 +86,7 @@ def test_missing_lfd_is_reported(launch_node, ros_node):
 def test_execute_on_the_sim_driver_with_a_gripper_event(tmp_path, launch_node, ros_node):
     from sensor_msgs.msg import JointState
 
-    from skillblend_msgs.msg import BlendOptions, SkillStep
+    from skillblend_msgs.msg import SkillStep
     from skillblend_msgs.srv import LearnSkill, SequenceSkills
     data = tmp_path / 'data'
     write_demos(data)
@@ -101,7 +105,7 @@ def test_execute_on_the_sim_driver_with_a_gripper_event(tmp_path, launch_node, r
     start = np.array(latest['q'].position)
     steps = [SkillStep(skill='reach', method='gmr', gripper='close'), SkillStep(skill='back', method='gmr')]
     req = SequenceSkills.Request(steps=steps, start_configuration=start.tolist(),
-                                 end_configuration=start.tolist(), options=BlendOptions(), execute=True)
+                                 end_configuration=start.tolist(), options=FULL_OPTIONS, execute=True)
     res = call_service(ros_node, seq, req, 180)
     assert res.success, res.message
     t_plan, q_plan, _, _ = joint_trajectory_to_arrays(res.trajectory)

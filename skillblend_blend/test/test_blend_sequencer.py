@@ -76,8 +76,14 @@ def test_gripper_events_are_at_rest():
     assert np.all(np.abs(qd[-1]) <= Limits.ur5e().acceleration * DT)  # stopping: one sample of deceleration
 
 
-def test_all_flags_off_means_defaults_and_bad_options():
-    assert SequenceOptions(False, 0, False, False, False).resolved().qp_transition
+def test_all_flags_off_is_the_plain_concatenation():
+    off = SequenceOptions(parabolic_blend=False, gmr_tolerance=False, qp_transition=False, time_parameterize=False)
+    r = sequence(skills(False, with_cov=True), ur5e.HOME, ur5e.HOME, off, DT)
+    assert r.q.shape == r.plain_q.shape
+    np.testing.assert_allclose(r.q, r.plain_q, atol=1e-12)
+
+
+def test_bad_options_and_input():
     with pytest.raises(SequenceError, match='velocity_scale'):
         sequence(skills(False), ur5e.HOME, None, SequenceOptions(velocity_scale=2.0))
     with pytest.raises(SequenceError, match='no steps'):
