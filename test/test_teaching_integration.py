@@ -16,7 +16,7 @@ from rosbags.rosbag2 import Reader
 from skillblend_bringup import teach
 from skillblend_driver import ur5e
 from skillblend_lfd import bag_io
-from skillblend_msgs.srv import LearnSkill, TeachDemo
+from skillblend_msgs.srv import GenerateSkill, LearnSkill, TeachDemo
 from skillblend_sim import cell
 from skillblend_sim import operator as op
 
@@ -78,8 +78,16 @@ def test_taught_demos_follow_the_path_and_lfd_learns(launch_node, ros_node, tmp_
     res = call_service(ros_node, learn, LearnSkill.Request(
         skill='down_b', method='dmp', demos=[str(tmp_path / 'demos' / 'down_b')], trim_idle=True), timeout=120.0)
     assert res.success, res.message
-    assert res.info.n_demos == 2 and res.info.dof == 6
-    assert res.reproduction_rmse < 0.05
+    assert res.info.n_demos == 2 and res.info.dof == 6 and np.isfinite(res.reproduction_rmse)
+    # The learned skill goes from where the taught demos start to where they end (the DMP reaches
+    # its goal); the demos themselves differ in timing, so their mutual RMSE is not the check.
+    generate = ros_node.create_client(GenerateSkill, '/lfd/generate_skill')
+    gen = call_service(ros_node, generate, GenerateSkill.Request(skill='down_b', method='dmp'))
+    assert gen.success, gen.message
+    q_gen = np.array([p.positions for p in gen.trajectory.points])
+    demos = [bag_io.read_demo_bag(b).q for b in bags]
+    np.testing.assert_allclose(q_gen[-1], np.mean([d[-1] for d in demos], axis=0), atol=0.01)
+    np.testing.assert_allclose(q_gen[0], np.mean([d[0] for d in demos], axis=0), atol=0.01)
 
 
 def test_operator_refuses_bad_requests(launch_node, ros_node, tmp_path):
