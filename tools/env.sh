@@ -14,6 +14,9 @@ if [ -f "$ROOT/install/setup.bash" ]; then
   # shellcheck disable=SC1091
   source "$ROOT/install/setup.bash"
 fi
+# The user-facing commands (`skillblend`, `skillblend-import`) live where `ros2 run` looks for
+# them, lib/<package>; put those two folders on PATH for installs without the ros2 CLI.
+export PATH="$ROOT/install/skillblend_bringup/lib/skillblend_bringup:$ROOT/install/skillblend_lfd/lib/skillblend_lfd:$PATH"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export ROS_LOG_DIR="${ROS_LOG_DIR:-$ROOT/build/ros_log}"

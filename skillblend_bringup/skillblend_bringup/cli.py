@@ -33,7 +33,7 @@ def node_parameters(data_dir, backend='sim', robot_ip='', real_time=True, object
         'driver': driver,
         'admittance': {},
         'recorder': {'data_dir': str(layout['demo_dir'])},
-        'operator': {},
+        'operator': {'object_a_offset': [float(v) for v in object_a_offset]},
         'lfd': {'data_dir': str(layout['data_dir']), 'skill_dir': str(layout['skill_dir'])},
         'blend': {},
     }

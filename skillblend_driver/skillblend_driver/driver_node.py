@@ -12,6 +12,7 @@ import sys
 import time
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -114,9 +115,11 @@ class DriverNode(Node):
         self._pose.header.frame_id = 'base'
         self._wrench = WrenchStamped()
         self._wrench.header.frame_id = 'base'
-        self.joint_pub = self.create_publisher(JointState, '/joint_states', 10)
-        self.pose_pub = self.create_publisher(PoseStamped, '/tcp_pose', 10)
-        self.wrench_pub = self.create_publisher(WrenchStamped, '/wrench', 10)
+        # Depth 100 (0.2 s at 500 Hz): a subscriber that stalls briefly (the recorder) loses nothing.
+        self.joint_pub = self.create_publisher(JointState, '/joint_states', 100)
+        self.pose_pub = self.create_publisher(PoseStamped, '/tcp_pose', 100)
+        self.wrench_pub = self.create_publisher(WrenchStamped, '/wrench', 100)
+        self._sim_epoch_ns = None
         self.object_pubs = {}
         if self.is_sim:
             self.object_pubs = {k: self.create_publisher(PoseStamped, t, 10) for k, t in OBJECT_TOPICS.items()}
@@ -173,7 +176,7 @@ class DriverNode(Node):
             self._last_publish = now
         # The three messages are reused (publish serialises them at once): at 500 Hz the
         # construction of fresh messages costs as much as the publishing.
-        stamp = self.get_clock().now().to_msg()
+        stamp = self._state_stamp(state)
         js, pose, wrench = self._js, self._pose, self._wrench
         js.header.stamp = pose.header.stamp = wrench.header.stamp = stamp
         js.position = state.q.tolist()
@@ -186,6 +189,22 @@ class DriverNode(Node):
         self._publish(self.joint_pub, js)
         self._publish(self.pose_pub, pose)
         self._publish(self.wrench_pub, wrench)
+
+    def _state_stamp(self, state):
+        """Header stamp of a state sample.
+
+        Real arm: the ROS clock. Sim: a clock that advances with *simulated* time, anchored to
+        the ROS clock at the first sample, so that recorded demonstrations and executions keep
+        the simulated timing when the sim runs slower (a loaded machine) or faster (fast mode)
+        than real time.
+        """
+        if not self.is_sim:
+            return self.get_clock().now().to_msg()
+        sim_ns = int(round(state.time * 1e9))
+        if self._sim_epoch_ns is None:
+            self._sim_epoch_ns = self.get_clock().now().nanoseconds - sim_ns
+        ns = self._sim_epoch_ns + sim_ns
+        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
     def publish_objects(self, poses):
         if not self.context.ok():
