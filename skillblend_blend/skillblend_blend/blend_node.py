@@ -160,7 +160,7 @@ class BlendNode(Node):
         cuts = [e.index for e in result.events]
         bounds = [0] + cuts + [len(result.t) - 1]
         executed_t, executed_q, worst = [], [], 0.0
-        offset = 0.0
+        clock0 = None
         for k in range(len(bounds) - 1):
             a, b = bounds[k], bounds[k + 1]
             if b > a:
@@ -174,9 +174,14 @@ class BlendNode(Node):
                 worst = max(worst, float(res.max_tracking_error))
                 te, qe, _, _ = joint_trajectory_to_arrays(res.executed)
                 if len(te):
-                    executed_t.append(te - te[0] + offset)
+                    # Place the segment on the driver's clock (header stamp = backend time of its
+                    # first sample): the gripper action between segments stays a real gap in the
+                    # record instead of a seam that differentiates into a false velocity jump.
+                    stamp = res.executed.header.stamp
+                    start = stamp.sec + stamp.nanosec * 1e-9
+                    clock0 = start if clock0 is None else clock0
+                    executed_t.append(te - te[0] + (start - clock0))
                     executed_q.append(qe)
-                    offset = executed_t[-1][-1] + self.dt
                 if not res.success:
                     raise _Failure(f'execution of segment {k} failed: {res.message}')
             if k < len(result.events):

@@ -116,6 +116,13 @@ def test_execute_on_the_sim_driver_with_a_gripper_event(tmp_path, launch_node, r
     assert res.executed_metrics.duration == pytest.approx(t[-1] - t[0])
     assert res.max_tracking_error < 0.02
     assert 'gripper close at' in res.message and res.message.endswith('done')
+    # the gripper action between the two executed segments is a gap on the driver's clock
+    # (sim time), not a seam. Stitched back to back, the contact nudge during the gripper action
+    # showed as a ~2.6 rad/s jump in one 2 ms sample; what remains is the arm settling from its
+    # servo lag where a segment ends (no dwell here), a few tenths of a rad/s.
+    gaps = np.diff(t)
+    assert gaps.max() > 10 * DT and np.sum(gaps > 1.5 * DT) == 1
+    assert res.executed_metrics.max_velocity_jump < 0.5
     assert np.abs(q[-1] - start).max() < 0.02
     assert wait_for(lambda: False, ros_node, 0.2) is False
     assert np.abs(np.array(latest['q'].position) - start).max() < 0.02

@@ -66,6 +66,8 @@ class TrajectoryJob:
         self.done = threading.Event()
         self.cancel_requested = False
         self.executed_t, self.executed_q, self.executed_qd = [], [], []
+        #: backend clock [s] (sim time; the RTDE controller's timestamp) of the first executed sample
+        self.start_time = None
 
     def feedback(self):
         """(progress 0..1, time_from_start [s], tracking_error [rad]) of the last cycle."""
@@ -361,6 +363,7 @@ class ControlLoop:
         if job.streamer is None:
             job.streamer = TrajectoryStreamer(job.trajectory, state.q, self.backend.period)
             job.status = 'running'
+            job.start_time = float(state.time)
         streamer = job.streamer
         job.executed_t.append(streamer.time)
         job.executed_q.append(np.asarray(state.q, dtype=float).copy())

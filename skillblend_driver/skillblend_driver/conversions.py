@@ -11,9 +11,9 @@ from skillblend_driver import ur5e
 
 
 def seconds_to_duration(t):
-    """Time [s] as builtin_interfaces/Duration."""
-    sec = int(np.floor(t))
-    return Duration(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+    """Time [s] as builtin_interfaces/Duration (rounded to the nanosecond, carry included)."""
+    ns = int(round(float(t) * 1e9))
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def duration_to_seconds(d):

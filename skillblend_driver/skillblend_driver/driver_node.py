@@ -264,6 +264,11 @@ class DriverNode(Node):
             self._while_up(goal_handle.publish_feedback, feedback)
         t, q, qd = job.executed()
         result.executed = conversions.arrays_to_joint_trajectory(t, q, qd)
+        if job.start_time is not None:
+            # The backend clock of the first sample, so that consecutive executions (e.g. with a
+            # gripper action between them) can be placed on one time line by the caller.
+            start = conversions.seconds_to_duration(job.start_time)
+            result.executed.header.stamp.sec, result.executed.header.stamp.nanosec = start.sec, start.nanosec
         result.max_tracking_error = float(job.max_tracking_error)
         result.message = job.message
         result.success = job.status == 'succeeded'
