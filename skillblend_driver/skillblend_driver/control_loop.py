@@ -128,6 +128,10 @@ class ControlLoop:
         self.fault = 'not connected yet'
         self._realtime_scheduling = False
         self._scheduling_refused = False
+        #: The last servoJ setpoint [rad], which ``hold`` keeps the arm at; None after a stop or
+        #: a twist. A new trajectory fades in from it, so an arm held against a contact (a grasp
+        #: nudges it) keeps its servo force instead of the setpoint stepping to the measured q.
+        self._servo_reference = None
 
     # -- thread-safe API (any thread) ---------------------------------------------------------
     @property
@@ -212,6 +216,7 @@ class ControlLoop:
                 self._twist = None
                 self._watchdog.disarm()
             backend.stop()
+            self._servo_reference = None
         return self.call(do_stop, timeout)
 
     def set_gripper(self, position):
@@ -252,6 +257,7 @@ class ControlLoop:
                 with self._lock:
                     self._twist = None
                 self._log('error', f'control cycle failed: {exc!r}')
+                self._servo_reference = None
                 try:
                     self.backend.stop()
                     self.backend.wait_period()
@@ -328,9 +334,11 @@ class ControlLoop:
             self._step_job(job, state)
         elif expired:
             backend.stop()
+            self._servo_reference = None
             self._log('info', 'twist commands stopped for longer than the watchdog timeout: arm stopped')
         elif twist is not None:
             backend.speed_l(twist, self.options.twist_acceleration)
+            self._servo_reference = None
         else:
             backend.hold()
         if self.on_state is not None:
@@ -361,7 +369,8 @@ class ControlLoop:
 
     def _step_job(self, job, state):
         if job.streamer is None:
-            job.streamer = TrajectoryStreamer(job.trajectory, state.q, self.backend.period)
+            start_q = state.q if self._servo_reference is None else self._servo_reference
+            job.streamer = TrajectoryStreamer(job.trajectory, start_q, self.backend.period)
             job.status = 'running'
             job.start_time = float(state.time)
         streamer = job.streamer
@@ -371,6 +380,7 @@ class ControlLoop:
         streamer.measure(state.q)
         if job.cancel_requested:
             self.backend.stop()
+            self._servo_reference = None
             with self._lock:
                 self._job = None
             job._finish('canceled', f'canceled at t = {streamer.time:.3f} s of {streamer.duration:.3f} s')
@@ -382,7 +392,9 @@ class ControlLoop:
             job._finish('succeeded', f'executed {streamer.duration:.3f} s, max tracking error '
                                      f'{streamer.max_tracking_error:.4f} rad')
             return
-        self.backend.servo_j(streamer.next_setpoint())
+        setpoint = streamer.next_setpoint()
+        self.backend.servo_j(setpoint)
+        self._servo_reference = np.array(setpoint, dtype=float)
 
     def _apply_external_wrench(self):
         if not hasattr(self.backend, 'object_poses'):

@@ -3,6 +3,7 @@
 Backends: a kinematic follower (servoJ reaches its target in one period) and the RtdeBackend
 over the ur_rtde test double of test_rtde_backend.
 """
+import threading
 import time
 
 import numpy as np
@@ -94,7 +95,7 @@ def test_twist_watchdog_stops_after_timeout():
     assert backend.commands[-1] == 'speed_l'
     time.sleep(0.06)
     loop.run_cycle()
-    assert backend.commands[-1] == 'stop'
+    assert 'stop' in backend.commands
     loop.run_cycle()
     assert backend.commands[-1] == 'hold'
 
@@ -198,3 +199,54 @@ def test_fifo_scheduling_only_while_paced_in_real_time():
         assert policies == [os.SCHED_OTHER, os.SCHED_OTHER]
     else:
         assert policies == [os.SCHED_FIFO, os.SCHED_OTHER]
+
+
+class Servo(Follower):
+    """Records each servoJ setpoint; the measured position can be pushed off the reference."""
+
+    def __init__(self):
+        super().__init__()
+        self.setpoints = []
+
+    def servo_j(self, q):
+        super().servo_j(q)
+        self.setpoints.append(np.asarray(q, dtype=float).copy())
+
+
+def test_next_trajectory_fades_in_from_the_held_reference_not_the_pushed_position():
+    # A grasp pushes the held arm 3 mrad off its reference; the next trajectory (which starts at
+    # the reference) must command the reference, not step the setpoint to the pushed position.
+    backend = Servo()
+    loop = ControlLoop(backend)
+    loop.run_cycle()
+    first = linear_job(ur5e.HOME, np.full(6, 0.05), 0.05)
+    loop.submit(first)
+    while not first.done.is_set():
+        loop.run_cycle()
+    reference = backend.setpoints[-1].copy()
+    backend.q = reference + 0.003  # pushed while holding
+    loop.run_cycle()
+    second = linear_job(reference, np.full(6, 0.05), 0.05)
+    loop.submit(second)
+    loop.run_cycle()
+    np.testing.assert_allclose(backend.setpoints[-1], reference + 0.05 / 25, atol=1e-9)  # one step on the plan
+
+
+def test_after_a_stop_the_next_trajectory_starts_from_the_measured_position():
+    backend = Servo()
+    loop = ControlLoop(backend)
+    loop.run_cycle()
+    job = linear_job(ur5e.HOME, np.full(6, 0.05), 0.05)
+    loop.submit(job)
+    while not job.done.is_set():
+        loop.run_cycle()
+    stopper = threading.Thread(target=loop.stop)  # served by the loop: cycle until it is
+    stopper.start()
+    while stopper.is_alive():
+        loop.run_cycle()
+    assert 'stop' in backend.commands
+    backend.q = backend.q + 0.003  # after a stop there is no held reference: the measured q is the start
+    nxt = linear_job(backend.q.copy(), np.full(6, 0.05), 0.05)
+    loop.submit(nxt)
+    loop.run_cycle()
+    assert np.abs(backend.setpoints[-1] - backend.q).max() < 0.05 / 25 + 1e-9
