@@ -86,14 +86,16 @@ def cmd_up(args):
 def cmd_import(args):
     from skillblend_lfd import importer
 
-    argv = [str(args.folder), '--out', str(args.out), '--skill', args.skill, '--rate', str(args.rate)]
-    return importer.main(argv)
+    return importer.main([str(args.folder), str(args.out), '--rate', str(args.rate)])
 
 
 def cmd_learn(args):
     commander = _commander()
     try:
-        res = _check(commander.learn(args.skill, args.method, args.demos, args.space, args.n_basis,
+        # A path that exists from here is sent absolute; others are left for the lfd node to resolve
+        # against its data_dir (it refuses anything outside it).
+        demos = [str(pathlib.Path(d).resolve()) if pathlib.Path(d).exists() else d for d in args.demos]
+        res = _check(commander.learn(args.skill, args.method, demos, args.space, args.n_basis,
                                      args.n_components, not args.no_trim), f'learning {args.skill}')
         print(f'{res.message}\nlearned {res.info.name}: methods {list(res.info.methods)}, {res.info.n_demos} demos, '
               f'{res.info.dof} dof, {res.info.duration:.3f} s; reproduction RMSE {res.reproduction_rmse:.4g}')
@@ -262,10 +264,9 @@ def build_parser():
     p.add_argument('--nodes', nargs='*', help='only these nodes')
     p.set_defaults(func=cmd_up)
 
-    p = sub.add_parser('import', help='text recordings (record_j.txt ...) -> demo bags')
-    p.add_argument('folder', type=pathlib.Path)
-    p.add_argument('--skill', required=True)
-    p.add_argument('--out', required=True, type=pathlib.Path)
+    p = sub.add_parser('import', help='text recordings (<Skill>/<n>/record_j.txt ...) -> demo bags <out>/<Skill>/<n>')
+    p.add_argument('folder', type=pathlib.Path, help='a tree of skills, one skill folder, or one recording')
+    p.add_argument('out', type=pathlib.Path, help='where the bags go (inside the lfd node\'s data_dir to learn)')
     p.add_argument('--rate', type=float, default=500.0, help='[Hz]')
     p.set_defaults(func=cmd_import)
 

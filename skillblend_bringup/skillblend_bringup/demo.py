@@ -173,13 +173,11 @@ class Study:
         from skillblend_lfd import importer
 
         bags = {}
+        target = self.data_dir / 'demos'
         for name, skill in REAL_SKILLS.items():
-            target = self.data_dir / 'demos' / skill
-            if not target.exists():
-                code = importer.main([str(folder / name), '--out', str(target), '--skill', skill])
-                if code:
-                    raise RuntimeError(f'importing {folder / name} failed (exit {code})')
-            bags[skill] = sorted(p.parent for p in target.glob('*/metadata.yaml'))
+            if not (target / name).exists():
+                importer.import_recordings(folder / name, target, log=lambda _text: None)
+            bags[skill] = sorted(p.parent for p in (target / name).glob('*/metadata.yaml'))
             self.progress.say(f'imported {len(bags[skill])} recordings of {name} as {skill}')
         return bags
 
