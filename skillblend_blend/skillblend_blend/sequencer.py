@@ -200,6 +200,10 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
     if end is not None:
         pieces.append(_Piece(end[None, :], 'end', rest=True))
     blended, junctions, events, jt = _join(pieces, opts, limits, dt, blended=True)
+    if any((opts.parabolic_blend, opts.gmr_tolerance, opts.qp_transition, opts.time_parameterize)):
+        # Against the UR5e limits themselves: skills keep their taught accelerations, which may
+        # exceed the planning scales; the joins between them are planned inside the scales.
+        _check_limits(blended, dt, Limits.ur5e(1.0, 1.0))
     plain, _, plain_events, pjt = _join(pieces, opts, limits, dt, blended=False)
     t = np.arange(len(blended)) * dt
     pt = np.arange(len(plain)) * dt
@@ -350,9 +354,50 @@ def _close(out, prev_cov, piece, nxt, gap, index, pieces, opts, limits, dt):
     if residual <= 1e-12:
         return out, nxt[1:], Junction(index, before_name, after_name, gap, residual, 'none', 0.0), len(out)
     t_move, move = trapezoid_move(out[-1], nxt[0], limits, dt)
+    if opts.parabolic_blend and np.abs(v0).max() + np.abs(v1).max() > 1e-6:
+        # A rest-to-rest transfer between moving skill ends would leave a velocity jump at each
+        # end. Blend (LSPB) the skill's end to rest at its own last configuration, transfer,
+        # and blend from rest into the next skill: the stop and start blends never compete with
+        # the transfer's acceleration (blending into the accelerating transfer cannot meet it).
+        try:
+            head, windows = out, []
+            if np.abs(v0).max() > 1e-6:
+                stop = lspb.junction_blend(out, out[-1:], dt, opts.blend_window, limits)
+                head = np.vstack([out[:stop.n_keep_before], stop.blend.q[1:]])
+                windows.append(stop.window)
+            tail = nxt
+            if np.abs(v1).max() > 1e-6:
+                go = lspb.junction_blend(nxt[:1], nxt, dt, opts.blend_window, limits)
+                tail = np.vstack([go.blend.q[:-1], nxt[go.n_skip_after:]])
+                windows.append(go.window)
+            t_move, move = trapezoid_move(head[-1], tail[0], limits, dt)
+            junction = Junction(index, before_name, after_name, gap, residual, method_prefix + 'lspb+trapezoid',
+                                t_move[-1], '; '.join(detail + errors + [f'stop/start windows {windows}']))
+            keep = len(head) if np.abs(v0).max() <= 1e-6 else stop.n_keep_before
+            return np.vstack([head, move[1:-1]]), tail, junction, keep
+        except lspb.BlendError as exc:
+            errors.append(f'lspb to and from rest: {exc}')
     junction = Junction(index, before_name, after_name, gap, residual, method_prefix + 'trapezoid', t_move[-1],
                         '; '.join(detail + errors))
     return np.vstack([out, move[1:-1]]), nxt, junction, len(out)
+
+
+def _check_limits(q, dt, limits, tolerance=1.02):
+    """Raise SequenceError if the blended samples leave the given velocity/acceleration limits.
+
+    The last line of defence: a joining method that is not applicable must fail the request with a
+    reason, never return a trajectory the driver would reject. ``tolerance`` allows the
+    finite-difference rounding of a profile that rides exactly on a limit.
+    """
+    qd = np.diff(q, axis=0) / dt
+    qdd = np.diff(qd, axis=0) / dt
+    for name, value, limit in (('velocity', qd, limits.velocity), ('acceleration', qdd, limits.acceleration)):
+        ratio = np.abs(value) / limit
+        if len(ratio) and ratio.max() > tolerance:
+            i, j = np.unravel_index(np.argmax(ratio), ratio.shape)
+            raise SequenceError(f'the blended trajectory exceeds the UR5e {name} limit at t = {i * dt:.3f} s '
+                                f'(joint {j}: {ratio.max():.2f} x the UR5e limit); enable qp_transition or '
+                                f'lower the scales')
 
 
 def _at_rest_join(a, b):

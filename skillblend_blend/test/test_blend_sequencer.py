@@ -118,3 +118,29 @@ def test_core_imports_without_rclpy():
     code = ('import sys, skillblend_blend.sequencer, skillblend_blend.plots; '
             'assert "rclpy" not in sys.modules, "core imported rclpy"')
     assert subprocess.run([sys.executable, '-c', code]).returncode == 0
+
+
+def test_large_gaps_without_qp_blend_the_transfer_ends_inside_the_limits():
+    # Trimmed skills start and end moving; the gaps (0.8 rad from home) are far above the LSPB
+    # gap, and QP is off: the transfer must still join both skills without a velocity jump.
+    opts = SequenceOptions(parabolic_blend=True, gmr_tolerance=False, qp_transition=False, time_parameterize=True)
+    r = sequence(skills(moving_ends=True), ur5e.HOME, ur5e.HOME, opts, DT)
+    limits = Limits.ur5e(0.0, 0.0)
+    qd, qdd, _ = derivatives(r.t, r.q)
+    assert np.all(np.abs(qd) <= limits.velocity * 1.02)
+    assert np.all(np.abs(qdd) <= limits.acceleration * 1.02)
+    assert any(j.method == 'lspb+trapezoid' for j in r.junctions)
+    # the baseline (plain concatenation) of the same request does jump
+    pqd, pqdd, _ = derivatives(r.plain_t, r.plain_q)
+    assert np.abs(pqdd).max() > 1.5 * limits.acceleration.max()
+
+
+def test_a_blended_plan_outside_the_ur5e_limits_is_refused_not_returned():
+    # A skill that starts and ends at rest (every junction can be closed) but runs 6x its taught
+    # speed in the middle: 3.5 rad/s on wrist 1, above the UR5e's pi rad/s.
+    taught = skills(False)[0]
+    fast = SkillTrajectory(taught.t / 6.0, taught.q, None, 'too_fast', 'dmp')
+    opts = SequenceOptions(parabolic_blend=True, gmr_tolerance=False, qp_transition=False, time_parameterize=True)
+    with pytest.raises(SequenceError, match='exceeds the UR5e velocity limit'):
+        sequence([fast], taught.q[0], None, opts, DT)
+    sequence([taught], taught.q[0], None, opts, DT)  # the same skill at its taught speed is accepted
