@@ -27,6 +27,12 @@ REAL_SKILLS = {'Up_B': 'up_b', 'Down_B': 'down_b'}
 #: the variant's move of object A [m]
 OBJECT_A_OFFSET = (0.0, 0.03, 0.02)
 QUICK_EXPERIMENTS = ('no_blend', 'full')
+#: the skills re-generated for a moved object A, also learned as Cartesian DMPs: with start and
+#: goal moved by the same offset a Cartesian DMP reproduces the taught flange path shifted by
+#: exactly that offset (g - y and g - y0 are unchanged), where a joint-space DMP bends it; a peg
+#: in a hole with 1.5 mm clearance needs the straight path.
+A_SKILLS = ('insert_a', 'extract_a')
+CARTESIAN = '_cartesian'
 
 
 class Progress:
@@ -183,14 +189,17 @@ class Study:
 
     def learn(self, bags):
         learned = {}
-        for skill, paths in bags.items():
-            for method in ('dmp', 'gmr'):
-                res = self.commander.learn(skill, method, [str(p) for p in paths], trim_idle=True)
-                if not res.success:
-                    raise RuntimeError(f'learning {skill} by {method} failed: {res.message}')
-                learned[(skill, method)] = res.reproduction_rmse
-                self.progress.say(f'learned {skill} by {method}: reproduction RMSE {res.reproduction_rmse:.4f} '
-                                  f'({res.info.n_demos} demos, {res.info.duration:.2f} s)')
+        jobs = [(skill, method, 'joint', skill) for skill in bags for method in ('dmp', 'gmr')]
+        jobs += [(skill + CARTESIAN, 'dmp', 'cartesian', skill) for skill in A_SKILLS if skill in bags]
+        for name, method, space, source in jobs:
+            res = self.commander.learn(name, method, [str(p) for p in bags[source]], space=space, trim_idle=True)
+            if not res.success:
+                raise RuntimeError(f'learning {name} by {method} ({space}) failed: {res.message}')
+            learned[(name, method)] = res.reproduction_rmse
+            unit = 'm' if space == 'cartesian' else 'rad'
+            self.progress.say(f'learned {name} by {method} in {space} space: reproduction RMSE '
+                              f'{res.reproduction_rmse:.4f} {unit} ({res.info.n_demos} demos, '
+                              f'{res.info.duration:.2f} s)')
         return learned
 
     def run_sequence(self, name, steps, options, check_a=True):
@@ -368,7 +377,7 @@ def _real_steps(method):
 
 
 def _variant(study):
-    """Object A moved: A skills by DMP with the new start and goal, the full method elsewhere."""
+    """Object A moved: A skills by (Cartesian) DMP with the new start and goal, the full method elsewhere."""
     study.restart_driver(OBJECT_A_OFFSET)
     moved = Cell.load(OBJECT_A_OFFSET).configurations
     goals = {'insert_a': moved['inserted_a'], 'extract_a': moved['approach_a']}
@@ -376,12 +385,13 @@ def _variant(study):
     steps = []
     for s in reference_steps('gmr', 'dmp', goals=goals):
         if s.skill in starts:
-            s = dataclasses.replace(s, start=tuple(starts[s.skill]))
+            s = dataclasses.replace(s, skill=s.skill + CARTESIAN, start=tuple(starts[s.skill]))
         steps.append(s)
     options = EXPERIMENTS['full'][2]
     entry = {'name': 'object_a_moved', 'object_a_offset': list(OBJECT_A_OFFSET),
              'options': dataclasses.asdict(options),
-             'note': 'Skills at B by GMR, at A by DMP with start and goal from the moved object.'}
+             'note': 'Skills at B by GMR; at A by Cartesian-space DMP with start and goal from the moved '
+                     'object (the taught flange path shifted by the offset).'}
     entry.update(study.run_sequence('object_a_moved', steps, options))
     study.progress.say(f'object A moved by {OBJECT_A_OFFSET} m: task done: {entry.get("task_success")} '
                        f'({entry["message"]})')
