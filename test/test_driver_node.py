@@ -318,3 +318,27 @@ def test_sigint_during_a_trajectory_exits_cleanly(launch_node, ros_node):
     listener.spin(0.5)
     assert driver.stop() == 0
     assert 'Traceback' not in driver.output(), driver.output()[-3000:]
+
+
+def test_reset_sim_restores_the_cell_and_stamps_keep_increasing(launch_node, ros_node):
+    start_driver(launch_node, **{'sim.real_time': False})
+    listener = Listener(ros_node)
+    listener.wait_ready()
+    assert wait_for(lambda: 'peg' in listener.objects, ros_node, 10.0)
+    peg_start = listener.objects['peg'][-1].pose.position
+    q0 = listener.q[-1]
+    accepted, result, _, _ = execute(ros_node, cosine_trajectory(q0, np.array([0.3, -0.2, 0.2, 0.1, 0.1, 0.4]), 1.0))
+    assert accepted and result.success, result.message
+    assert np.abs(listener.q[-1] - ur5e.HOME).max() > 0.1
+    reset = call_service(ros_node, ros_node.create_client(Trigger, '/driver/reset_sim'), Trigger.Request())
+    assert reset.success, reset.message
+    n_before = len(listener.q)
+    listener.spin(0.5)
+    np.testing.assert_allclose(listener.q[-1], ur5e.HOME, atol=1e-3)
+    # sim time restarted at 0, the published stamps did not go back
+    assert np.all(np.diff(listener.stamps[n_before - 5:]) > 0)
+    peg = listener.objects['peg'][-1].pose.position
+    assert abs(peg.x - peg_start.x) < 1e-3 and abs(peg.y - peg_start.y) < 1e-3 and abs(peg.z - peg_start.z) < 1e-3
+    # and a trajectory from home runs again (the held reference of before the reset is gone)
+    accepted, result, _, _ = execute(ros_node, cosine_trajectory(ur5e.HOME, np.full(6, 0.1), 0.5))
+    assert accepted and result.success and result.max_tracking_error < 0.01, result.message

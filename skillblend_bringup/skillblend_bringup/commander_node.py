@@ -40,6 +40,7 @@ INTERFACES = {
     '/admittance/enable': (SetBool, 'admittance', 'ros2 run skillblend_admittance admittance'),
     '/driver/stop': (Trigger, 'driver', 'ros2 run skillblend_driver driver'),
     '/driver/set_gripper': (SetGripper, 'driver', 'ros2 run skillblend_driver driver'),
+    '/driver/reset_sim': (Trigger, 'driver', 'ros2 run skillblend_driver driver --ros-args -p backend:=sim'),
     '/driver/set_parameters': (SetParameters, 'driver', 'ros2 run skillblend_driver driver'),
 }
 
@@ -135,6 +136,10 @@ class SkillCommander(Node):
     # --- driver
     def stop_robot(self):
         return self.call('/driver/stop', Trigger.Request(), 10.0)
+
+    def reset_sim(self):
+        """Sim only: the cell back in its initial state (arm at home, peg in B, gripper open)."""
+        return self.call('/driver/reset_sim', Trigger.Request(), 10.0)
 
     def set_gripper(self, position):
         return self.call('/driver/set_gripper', SetGripper.Request(position=float(position)), 30.0)

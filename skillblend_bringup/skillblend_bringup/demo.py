@@ -208,12 +208,12 @@ class Study:
         from skillblend_driver.conversions import joint_trajectory_to_arrays
 
         cell = Cell.load(self.object_a_offset)
-        peg = self.pegs.latest(self.commander)
-        if peg is None or np.linalg.norm(peg - cell.peg_start) > 0.01:
-            self.progress.say('  the peg is not in B: fresh cell')
-            self.restart_driver(self.object_a_offset)
+        # Every experiment starts from the same cell: a peg put back at B sits within millimetres
+        # of where it started, not exactly there, and the next grasp would inherit the difference.
+        reset = self.commander.reset_sim()
+        if not reset.success:
+            raise RuntimeError(f'resetting the sim cell failed: {reset.message}')
         self.move_to(ur5e.HOME)
-        self.commander.set_gripper(1.0)
         self.pegs.clear()
         started = time.monotonic()
         res = self.commander.sequence([step_to_msg(s) for s in steps], ur5e.HOME, ur5e.HOME,
@@ -346,7 +346,7 @@ def run(out, demos=None, n_demos=5, quick=False, experiments=None, data_dir=None
                          f'{entry.get("max_tracking_error", float("nan")):.4f} rad, task done: '
                          f'{entry.get("task_success")}')
             report.write_results(out, results)
-        if not real and not quick:
+        if not real:
             progress.phase('adaptation: object A moved')
             results['variant'] = _variant(study)
         progress.phase('report')

@@ -219,6 +219,20 @@ class ControlLoop:
             self._servo_reference = None
         return self.call(do_stop, timeout)
 
+    def reset_sim(self, reason='the simulated cell was reset', timeout=2.0):
+        """Sim only: abort any motion and put the cell back in its initial state (backend.reset)."""
+        if not hasattr(self.backend, 'reset'):
+            raise RuntimeError('this backend cannot be reset (only the simulation can)')
+
+        def do_reset(backend):
+            self._abort_job('aborted', reason)
+            with self._lock:
+                self._twist = None
+                self._watchdog.disarm()
+            backend.reset()
+            self._servo_reference = None  # the arm is at HOME now, not at the last setpoint
+        return self.call(do_reset, timeout)
+
     def set_gripper(self, position):
         """Move the gripper; runs in the caller's thread.
 

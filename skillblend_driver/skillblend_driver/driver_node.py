@@ -120,6 +120,7 @@ class DriverNode(Node):
         self.pose_pub = self.create_publisher(PoseStamped, '/tcp_pose', 100)
         self.wrench_pub = self.create_publisher(WrenchStamped, '/wrench', 100)
         self._sim_epoch_ns = None
+        self._last_stamp_ns = 0
         self.object_pubs = {}
         if self.is_sim:
             self.object_pubs = {k: self.create_publisher(PoseStamped, t, 10) for k, t in OBJECT_TOPICS.items()}
@@ -143,6 +144,8 @@ class DriverNode(Node):
         self.create_service(Trigger, '~/stop', self.on_stop, callback_group=group)
         self.create_service(SetGripper, '~/set_gripper', self.on_set_gripper, callback_group=group)
         self.create_service(Trigger, '~/zero_ft_sensor', self.on_zero_ft, callback_group=group)
+        if self.is_sim:
+            self.create_service(Trigger, '~/reset_sim', self.on_reset_sim, callback_group=group)
         self.add_on_set_parameters_callback(self.on_parameters)
         self.loop.start()
         self.get_logger().info(f'driver up: backend {self.p["backend"]}, period {self.backend.period * 1e3:.1f} ms')
@@ -203,7 +206,11 @@ class DriverNode(Node):
         sim_ns = int(round(state.time * 1e9))
         if self._sim_epoch_ns is None:
             self._sim_epoch_ns = self.get_clock().now().nanoseconds - sim_ns
+        elif self._sim_epoch_ns + sim_ns <= self._last_stamp_ns:
+            # Sim time went back (a reset): continue the stamp clock, stamps never go back.
+            self._sim_epoch_ns = self._last_stamp_ns + int(round(self.backend.period * 1e9)) - sim_ns
         ns = self._sim_epoch_ns + sim_ns
+        self._last_stamp_ns = ns
         return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
     def publish_objects(self, poses):
@@ -322,6 +329,14 @@ class DriverNode(Node):
             response.success, response.message = True, f'gripper moving to {position:.3f}'
         except (RuntimeError, ValueError, OSError) as exc:
             response.success, response.message = False, f'gripper: {exc}'
+        return response
+
+    def on_reset_sim(self, request, response):
+        try:
+            self.loop.reset_sim()
+            response.success, response.message = True, 'cell reset: arm at home, peg in B, gripper open'
+        except (RuntimeError, TimeoutError) as exc:
+            response.success, response.message = False, f'reset_sim failed: {exc}'
         return response
 
     def on_zero_ft(self, request, response):

@@ -1,0 +1,70 @@
+"""The main job, shortened: `skillblend demo --quick` as a user runs it, real processes end to end.
+
+Teaches every skill of the reference task in sim (operator + admittance + recorder), learns them by
+DMP and GMR, executes two experiments and the moved-object variant in sim, and writes the report.
+The figures checked here come from the executed runs (joint states measured in simulation).
+"""
+import json
+import os
+import pathlib
+import subprocess
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from skillblend_blend.metrics import compute_metrics
+from skillblend_bringup.cli import load_trajectory
+from skillblend_driver import ur5e
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+SKILLBLEND = ROOT / 'install' / 'skillblend_bringup' / 'lib' / 'skillblend_bringup' / 'skillblend'
+
+
+def test_quick_demo_runs_the_pipeline_and_reports_executed_runs(tmp_path):
+    out = tmp_path / 'report'
+    env = dict(os.environ)
+    env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
+    result = subprocess.run([str(SKILLBLEND), 'demo', '--quick', '--out', str(out)], capture_output=True, text=True,
+                            timeout=900, env=env)
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-2000:]
+    results = json.loads((out / 'results.json').read_text())
+    entries = {e['name']: e for e in results['experiments']}
+    assert set(entries) == {'no_blend', 'full'}
+
+    for name, e in entries.items():
+        assert e['success'], e['message']
+        assert e['task_success'], f'{name}: peg depth in A {e["peg_depth_in_a"]}, back at B {e["peg_back_at_b"]}'
+        # the report's figures are those of the executed joint states, recomputed here from the file
+        t, q, _ = load_trajectory(out / e['executed_file'])
+        m = compute_metrics(t, q).to_dict()
+        assert e['executed_metrics']['duration'] == m['duration']
+        assert np.allclose(e['executed_metrics']['peak_acceleration'], m['peak_acceleration'])
+        assert e['max_tracking_error'] < 0.02
+        np.testing.assert_allclose(q[0], ur5e.HOME, atol=0.01)
+        np.testing.assert_allclose(q[-1], ur5e.HOME, atol=0.01)
+        assert (out / e['plot']).stat().st_size > 10_000
+    full, plain = entries['full'], entries['no_blend']
+    # the full method is smoother than plain concatenation, as executed
+    assert max(full['executed_metrics']['peak_acceleration']) < max(plain['executed_metrics']['peak_acceleration'])
+    assert full['executed_metrics']['rms_jerk'] < plain['executed_metrics']['rms_jerk']
+    # and as planned: the blend node's own comparison in the same response
+    assert max(full['metrics']['peak_acceleration']) < 0.5 * max(full['unblended_metrics']['peak_acceleration'])
+
+    variant = results['variant']
+    assert variant['success'] and variant['task_success'], variant.get('message')
+
+    page = (out / 'index.md').read_text()
+    assert '| no_blend' in page and '| full' in page and 'object A moved' in page
+
+    # taught demonstrations are real rosbag2 bags with the recorded topics
+    bags = sorted((out / 'data' / 'demos').glob('*/*/metadata.yaml'))
+    skills = {b.parent.parent.name for b in bags}
+    assert skills == {'up_b', 'down_b', 'insert_a', 'extract_a'} and len(bags) == 12
+    with AnyReader([bags[0].parent]) as reader:
+        topics = {c.topic for c in reader.connections}
+        assert {'/joint_states', '/tcp_pose', '/wrench', '/wrench_filtered', '/cmd_twist'} <= topics
+        assert sum(c.msgcount for c in reader.connections if c.topic == '/joint_states') > 500
+    # the skill library holds both methods of every skill
+    for skill in skills:
+        meta = (out / 'data' / 'skills' / skill / 'skill.yaml').read_text()
+        assert 'dmp' in meta and 'gmr' in meta
