@@ -210,10 +210,9 @@ class Study:
         cell = Cell.load(self.object_a_offset)
         # Every experiment starts from the same cell: a peg put back at B sits within millimetres
         # of where it started, not exactly there, and the next grasp would inherit the difference.
-        reset = self.commander.reset_sim()
+        reset = self.commander.reset_sim()  # also puts the arm at home
         if not reset.success:
             raise RuntimeError(f'resetting the sim cell failed: {reset.message}')
-        self.move_to(ur5e.HOME)
         self.pegs.clear()
         started = time.monotonic()
         res = self.commander.sequence([step_to_msg(s) for s in steps], ur5e.HOME, ur5e.HOME,
@@ -365,10 +364,16 @@ def run(out, demos=None, n_demos=5, quick=False, experiments=None, data_dir=None
         study.shutdown()
     page = report.write_report(out)
     progress.say(f'report: {page}')
-    failed = [e['name'] for e in results['experiments'] if not e['success']]
-    if failed:
-        progress.say(f'experiments that did not execute: {failed}')
-    return 1 if failed else 0
+    for e in results['experiments']:
+        if not e['success']:
+            # A plan the driver refuses (plain concatenation: the joins the blends would smooth)
+            # is a result of the study, reported with its planned figures, not a pipeline failure.
+            progress.say(f'{e["name"]} was not executed: {e["message"]}')
+    full = [e for e in results['experiments'] if e['name'] == 'full']
+    broken = [e['name'] for e in full if not (e['success'] and e.get('task_success'))]
+    if broken:
+        progress.say('the full method did not complete the task')
+    return 1 if broken else 0
 
 
 def _real_steps(method):

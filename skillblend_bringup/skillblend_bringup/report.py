@@ -103,7 +103,7 @@ def render_page(results):
               'Figures from the joint states measured in simulation while each trajectory was executed '
               '(500 Hz), not from the plan.', '']
     extra = (('max tracking error [rad]', lambda e: _cell(e, 'max_tracking_error', '{:.4f}')),
-             ('task done', lambda e: _yes_no(e.get('task_success'))),
+             ('task done', lambda e: _yes_no(e.get('task_success')) if e.get('success') else 'not executed'),
              ('velocity jump [rad/s]', lambda e: _cell(e.get('executed_metrics'), 'max_velocity_jump', '{:.4f}')))
     lines += [_table(entries, 'executed_metrics', extra), '']
     lines += ['## Planned trajectories against plain concatenation', '',
@@ -114,6 +114,10 @@ def render_page(results):
                                           ('plain: peak abs(qdd)', lambda e: _cell(e.get('unblended_metrics'),
                                                                                    'peak_acceleration', '{:.3f}')))),
               '']
+    refused = [e for e in entries if not e.get('success')]
+    if refused:
+        lines += ['Not executed (the driver checks every trajectory against the UR5e limits first):', '']
+        lines += [f"- **{e['name']}**: {e.get('message', '')}" for e in refused] + ['']
     lines += ['## What each experiment is', '']
     for e in entries:
         lines.append(f"- **{e['name']}**: {e.get('description', '')}. Options: `{json.dumps(e.get('options', {}))}`."
