@@ -267,20 +267,42 @@ def _plot(out, name, entry, reference=None):
 
 
 def _frames(out, executed_file, cell):
-    """A few rendered frames of the cell along an executed run."""
+    """A few rendered frames of the cell along an executed run (arm from the measured joints).
+
+    The peg is drawn where it is at that moment: in B before the grasp, and held by the gripper
+    after it (the flange pose composed with the peg's pose in the flange frame at the grasp).
+    """
+    from scipy.spatial.transform import Rotation
+
     from skillblend_bringup.cli import load_trajectory
+    from skillblend_sim import cell as sim_cell
     from skillblend_sim import render
+
+    geometry = sim_cell.CellGeometry()
+    flange, peg = geometry.flange_at_b(), geometry.peg_start
+    grasp_rotation = Rotation.from_quat(flange.quaternion).inv()
+    peg_in_flange = (grasp_rotation.apply(peg.position - flange.position),
+                     grasp_rotation * Rotation.from_quat(peg.quaternion))
+
+    def held_peg(q):
+        position, quaternion = ur5e.flange_pose(q)
+        rotation = Rotation.from_quat(quaternion)
+        return position + rotation.apply(peg_in_flange[0]), (rotation * peg_in_flange[1]).as_quat()
 
     t, q, _ = load_trajectory(out / executed_file)
     frames = []
     folder = out / 'frames'
     folder.mkdir(parents=True, exist_ok=True)
-    named = {'start_home': ur5e.HOME, 'grasp_at_b': cell.configurations['at_b'],
-             'inserted_in_a': cell.configurations['inserted_a']}
-    for label, q_target in named.items():
+    named = {'start_home': (ur5e.HOME, False), 'grasp_at_b': (cell.configurations['at_b'], False),
+             'inserted_in_a': (cell.configurations['inserted_a'], True)}
+    for label, (q_target, held) in named.items():
         i = int(np.argmin(np.abs(q - q_target).max(axis=1)))
         path = folder / f'{label}.png'
-        render.render_state_png(path, q[i])
+        if held:
+            position, quaternion = held_peg(q[i])
+            render.render_state_png(path, q[i], position, quaternion, gripper=0.0)
+        else:
+            render.render_state_png(path, q[i])
         frames.append(str(path.relative_to(out)))
     return frames
 

@@ -101,7 +101,9 @@ def render_page(results):
         lines += [f"Skills from: {meta['mode']}.", '']
     lines += ['## Executed runs', '',
               'Figures from the joint states measured in simulation while each trajectory was executed '
-              '(500 Hz), not from the plan.', '']
+              '(500 Hz), not from the plan. The executed duration includes the holds while the gripper '
+              'service runs: the simulation keeps running (fast mode) through that ROS round trip, so '
+              'compare motion durations in the planned table below.', '']
     extra = (('max tracking error [rad]', lambda e: _cell(e, 'max_tracking_error', '{:.4f}')),
              ('task done', lambda e: _yes_no(e.get('task_success')) if e.get('success') else 'not executed'),
              ('velocity jump [rad/s]', lambda e: _cell(e.get('executed_metrics'), 'max_velocity_jump', '{:.4f}')))

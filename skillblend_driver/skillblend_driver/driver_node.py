@@ -310,13 +310,18 @@ class DriverNode(Node):
             raise RuntimeError(reason)
         return job
 
-    def on_stop(self, request, response):
+    @staticmethod
+    def _trigger(response, action, done, failed):
+        """Answer a Trigger request by running ``action()`` (a control-loop request)."""
         try:
-            self.loop.stop()
-            response.success, response.message = True, 'stopped'
+            action()
+            response.success, response.message = True, done
         except (RuntimeError, TimeoutError) as exc:
-            response.success, response.message = False, f'stop not confirmed: {exc}'
+            response.success, response.message = False, f'{failed}: {exc}'
         return response
+
+    def on_stop(self, request, response):
+        return self._trigger(response, self.loop.stop, 'stopped', 'stop not confirmed')
 
     def on_set_gripper(self, request, response):
         position = request.position
@@ -332,20 +337,12 @@ class DriverNode(Node):
         return response
 
     def on_reset_sim(self, request, response):
-        try:
-            self.loop.reset_sim()
-            response.success, response.message = True, 'cell reset: arm at home, peg in B, gripper open'
-        except (RuntimeError, TimeoutError) as exc:
-            response.success, response.message = False, f'reset_sim failed: {exc}'
-        return response
+        return self._trigger(response, self.loop.reset_sim, 'cell reset: arm at home, peg in B, gripper open',
+                             'reset_sim failed')
 
     def on_zero_ft(self, request, response):
-        try:
-            self.loop.call(lambda backend: backend.zero_ft_sensor())
-            response.success, response.message = True, 'F/T sensor zeroed'
-        except (RuntimeError, TimeoutError) as exc:
-            response.success, response.message = False, f'zero_ft_sensor failed: {exc}'
-        return response
+        return self._trigger(response, lambda: self.loop.call(lambda backend: backend.zero_ft_sensor()),
+                             'F/T sensor zeroed', 'zero_ft_sensor failed')
 
     def on_parameters(self, params):
         for param in params:
