@@ -79,8 +79,9 @@ def measure_stream(node, times, stamps, label):
     print(f'[{label}] /joint_states rate: {rate:7.1f} Hz   target 500 Hz   ratio {rate / 500:5.2f}')
     print(f'[{label}] received gap p50/p99/max: {np.percentile(gaps, 50):5.2f} / {p99:5.2f} / {gaps.max():6.2f} ms'
           f'   target p99 <= 4 ms: {"met" if p99 <= 4.0 else "NOT met"}')
-    print(f'[{label}] driver stamp gap p50/p99/max: {np.percentile(sent, 50):5.2f} / '
-          f'{np.percentile(sent, 99):5.2f} / {sent.max():6.2f} ms (the driver side alone)')
+    # In sim the stamps advance with simulated time: 2 ms apart unless a sample was not published.
+    print(f'[{label}] sim-time stamp gap p50/p99/max: {np.percentile(sent, 50):5.2f} / '
+          f'{np.percentile(sent, 99):5.2f} / {sent.max():6.2f} ms (> 2 ms: a state sample not published)')
 
 
 def main():
