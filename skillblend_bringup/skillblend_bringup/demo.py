@@ -339,7 +339,9 @@ def run(out, demos=None, n_demos=5, quick=False, experiments=None, data_dir=None
         if real:
             progress.phase('import')
             bags = study.import_recordings(pathlib.Path(demos))
-            results['meta']['task'] = 'home → pick at B → lift → place at B → lift → home (object-B skills only)'
+            results['meta']['task'] = ('home → pick at B → lift → place at B → lift → home (object-B skills only; '
+                                       'recorded in the real cell, whose end poses the sim cell matches to about '
+                                       '1 cm, so "task done" in sim is not expected of them)')
         else:
             progress.phase('teaching')
             bags = study.teach(SIM_SKILLS, n_demos)
@@ -392,9 +394,11 @@ def run(out, demos=None, n_demos=5, quick=False, experiments=None, data_dir=None
             # is a result of the study, reported with its planned figures, not a pipeline failure.
             progress.say(f'{e["name"]} was not executed: {e["message"]}')
     full = [e for e in results['experiments'] if e['name'] == 'full']
-    broken = [e['name'] for e in full if not (e['success'] and e.get('task_success'))]
+    # Real recordings come from the real cell (its tool and object placement): the sim cell matches
+    # their end poses to about a centimetre, so there only execution is required of the full method.
+    broken = [e['name'] for e in full if not (e['success'] and (real or e.get('task_success')))]
     if broken:
-        progress.say('the full method did not complete the task')
+        progress.say('the full method did not ' + ('execute' if real else 'complete the task'))
     return 1 if broken else 0
 
 
