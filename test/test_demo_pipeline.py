@@ -10,6 +10,7 @@ import pathlib
 import subprocess
 
 import numpy as np
+import pytest
 from rosbags.highlevel import AnyReader
 
 from skillblend_blend.metrics import compute_metrics
@@ -37,8 +38,9 @@ def test_quick_demo_runs_the_pipeline_and_reports_executed_runs(tmp_path):
     # recomputed here from the trajectory file
     t, q, _ = load_trajectory(out / full['executed_file'])
     m = compute_metrics(t, q).to_dict()
-    assert full['executed_metrics']['duration'] == m['duration']
-    assert np.allclose(full['executed_metrics']['peak_acceleration'], m['peak_acceleration'])
+    # (the file's times went through the message's nanosecond durations)
+    assert full['executed_metrics']['duration'] == pytest.approx(m['duration'], abs=1e-6)
+    assert np.allclose(full['executed_metrics']['peak_acceleration'], m['peak_acceleration'], rtol=1e-3)
     assert full['max_tracking_error'] < 0.02
     np.testing.assert_allclose(q[0], ur5e.HOME, atol=0.01)
     np.testing.assert_allclose(q[-1], ur5e.HOME, atol=0.01)

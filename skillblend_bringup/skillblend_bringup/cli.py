@@ -40,19 +40,15 @@ def node_parameters(data_dir, backend='sim', robot_ip='', real_time=True, object
 
 
 def _commander():
-    import rclpy
+    from skillblend_bringup.commander_node import open_commander
 
-    from skillblend_bringup.commander_node import SkillCommander
-
-    rclpy.init()
-    return SkillCommander(discovery_timeout=_discovery_timeout)
+    return open_commander(discovery_timeout=_discovery_timeout)
 
 
 def _shutdown(commander):
-    import rclpy
+    from skillblend_bringup.commander_node import close_commander
 
-    commander.destroy_node()
-    rclpy.try_shutdown()
+    close_commander(commander)
 
 
 def _check(response, what):
@@ -222,7 +218,7 @@ def cmd_execute(args):
 
 
 def cmd_teach(args):
-    from skillblend_bringup import teach
+    from skillblend_bringup import teach_node as teach
 
     commander = _commander()
     try:

@@ -94,6 +94,13 @@ class SkillCommander(Node):
             raise TimeoutError(f'{name} did not answer within {timeout:g} s')
         return future.result()
 
+    def spin_until(self, predicate, timeout):
+        """Spin until ``predicate()`` is true or ``timeout`` [s] passes; return its last value."""
+        deadline = time.monotonic() + timeout
+        while not predicate() and time.monotonic() < deadline:
+            rclpy.spin_once(self, timeout_sec=0.05)
+        return predicate()
+
     def available(self, name):
         return self._client(name).wait_for_service(timeout_sec=self.discovery_timeout)
 
@@ -198,6 +205,17 @@ class SkillCommander(Node):
         if wrapped.status not in (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED):
             wrapped.result.success = False
         return wrapped.result
+
+
+def open_commander(node_name='skillblend_commander', discovery_timeout=5.0):
+    """Initialise rclpy and return a :class:`SkillCommander` (close it with :func:`close_commander`)."""
+    rclpy.init()
+    return SkillCommander(node_name, discovery_timeout=discovery_timeout)
+
+
+def close_commander(commander):
+    commander.destroy_node()
+    rclpy.try_shutdown()
 
 
 def _parameter_value(value):

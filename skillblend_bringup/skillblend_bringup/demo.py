@@ -94,12 +94,8 @@ class PegWatcher:
         self.samples = []
 
     def latest(self, commander, timeout=2.0):
-        import rclpy
-
         self.samples = []
-        deadline = time.monotonic() + timeout
-        while not self.samples and time.monotonic() < deadline:
-            rclpy.spin_once(commander, timeout_sec=0.05)
+        commander.spin_until(lambda: self.samples, timeout)
         return np.asarray(self.samples[-1]) if self.samples else None
 
 
@@ -119,14 +115,14 @@ class Study:
     """One run of the reference study (nodes up for its whole life)."""
 
     def __init__(self, out, data_dir, progress):
-        from skillblend_bringup.commander_node import SkillCommander
+        from skillblend_bringup.commander_node import open_commander
 
         self.out = out
         self.data_dir = data_dir
         self.progress = progress
         self.group = NodeGroup(out / 'logs')
         self.object_a_offset = (0.0, 0.0, 0.0)
-        self.commander = SkillCommander('skillblend_demo', discovery_timeout=20.0)
+        self.commander = open_commander('skillblend_demo', discovery_timeout=20.0)
         self.pegs = PegWatcher(self.commander)
 
     # --- nodes
@@ -166,7 +162,7 @@ class Study:
 
     # --- phases
     def teach(self, skills, n_demos):
-        from skillblend_bringup import teach
+        from skillblend_bringup import teach_node as teach
 
         bags = {}
         for i, skill in enumerate(skills):
@@ -242,10 +238,9 @@ class Study:
         return entry
 
     def shutdown(self):
-        import rclpy
+        from skillblend_bringup.commander_node import close_commander
 
-        self.commander.destroy_node()
-        rclpy.try_shutdown()
+        close_commander(self.commander)
         return self.group.stop_all()
 
 
@@ -308,9 +303,7 @@ def _frames(out, executed_file, cell):
 
 
 def run(out, demos=None, n_demos=5, quick=False, experiments=None, data_dir=None):
-    """Run the study; return 0 when every experiment executed (1 otherwise)."""
-    import rclpy
-
+    """Run the study; return 0 when it ran and the full method did the task (1 otherwise)."""
     out = pathlib.Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     data_dir = pathlib.Path(data_dir).resolve() if data_dir else out / 'data'
@@ -326,7 +319,6 @@ def run(out, demos=None, n_demos=5, quick=False, experiments=None, data_dir=None
     if real and not (pathlib.Path(demos) / 'Up_B').is_dir():
         raise FileNotFoundError(f'{demos} has no Up_B folder of recordings (expected ../shared/data/ur5e_demos)')
 
-    rclpy.init()
     study = Study(out, data_dir, progress)
     results = {'meta': {'mode': f'real recordings in {demos}' if real else 'teaching in simulation',
                         'bags': str(data_dir / 'demos'), 'skills': str(data_dir / 'skills'),
