@@ -3,7 +3,7 @@ operator:
   ros__parameters:
     rate: 100.0                 # [Hz] /sim/external_wrench publication rate (a hand is slower)
     start_tolerance: 0.02       # [m] the flange must be this close to the path start
-    pose_timeout: 0.5           # [s] abort when /tcp_pose is older than this
+    pose_timeout: 2.0           # [s] abort when /tcp_pose is older than this (a stall only pauses the arm: the driver drops a stale push after 50 ms)
     object_a_offset: [0.0, 0.0, 0.0]   # [m] object A's displacement (moves the A paths)
     pose_period: 0.002          # [s] sim time per /tcp_pose message: the hand's clock counts poses
                                 # (keeps pace with a sim slower than real time); 0 = wall clock

@@ -54,7 +54,7 @@ class OperatorNode(Node):
         self.declare_parameter('rate', 100.0, ParameterDescriptor(description='wrench publication rate [Hz]'))
         self.declare_parameter('start_tolerance', 0.02, ParameterDescriptor(
             description='the flange must be this close to the path start to begin [m]'))
-        self.declare_parameter('pose_timeout', 0.5, ParameterDescriptor(
+        self.declare_parameter('pose_timeout', 2.0, ParameterDescriptor(
             description='abort the demo if /tcp_pose is older than this [s]'))
         self.declare_parameter('object_a_offset', [0.0, 0.0, 0.0], ParameterDescriptor(
             description='translation of object A from its nominal place [m] (moves the A paths)'))
