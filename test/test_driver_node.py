@@ -60,6 +60,10 @@ class Listener:
         wait_for(lambda: False, self.node, seconds)
 
 
+def _seconds(stamp):
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
 def start_driver(launch_node, **parameters):
     return launch_node('skillblend_driver', 'driver', {'backend': 'sim', **parameters})
 
@@ -179,6 +183,7 @@ def test_twist_moves_tcp_in_commanded_direction_and_watchdog_stops_it(launch_nod
     listener = Listener(ros_node)
     listener.wait_ready()
     start, _ = conversions.pose_to_arrays(listener.pose)
+    start_stamp = _seconds(listener.pose.header.stamp)
     pub = ros_node.create_publisher(TwistStamped, '/cmd_twist', 10)
     direction = np.array([0.6, 0.0, -0.8])
     speed = 0.05
@@ -187,13 +192,16 @@ def test_twist_moves_tcp_in_commanded_direction_and_watchdog_stops_it(launch_nod
         pub.publish(conversions.array_to_twist(np.concatenate([speed * direction, np.zeros(3)]), frame_id='base'))
         listener.spin(0.01)
     moving, _ = conversions.pose_to_arrays(listener.pose)
+    twisted = _seconds(listener.pose.header.stamp) - start_stamp  # sim time spent twisting [s]
     n_before = len(listener.joint_times)
     listener.spin(1.0)
     end, _ = conversions.pose_to_arrays(listener.pose)
     moved = end - start
-    # 1 s at 0.05 m/s minus the 0.1 s ramp (0.5 m/s^2): ~0.047 m along the commanded direction
-    # (less when a loaded machine lets the sim fall behind the wall clock), and nowhere else.
-    assert 0.015 < moved @ direction < 0.06
+    # At 0.05 m/s after the 0.1 s ramp (0.5 m/s^2), for the *simulated* time the twists lasted
+    # (stamps are sim time: a loaded machine lets the sim fall behind the wall clock), and nowhere else.
+    expected = speed * max(twisted - 0.05, 0.0)
+    assert twisted > 0.3, f'the sim advanced only {twisted:.3f} s while twisting for 1 s'
+    assert 0.6 * expected < moved @ direction < 1.2 * expected + 0.005, (moved @ direction, expected, twisted)
     assert np.linalg.norm(moved - (moved @ direction) * direction) < 0.1 * (moved @ direction)
     # After the last command the arm stops: it coasts less than the watchdog time (50 ms) plus the
     # stop (~50 ms) at the commanded speed. (Wall-clock latency on a shared machine: bench_driver.)
