@@ -1,8 +1,9 @@
 """The driver node (sim backend) as a process, seen from a subscriber in this process.
 
 - /joint_states rate and inter-message gaps in real-time mode (target 500 Hz, p99 gap <= 4 ms);
-- watchdog stop latency: last /cmd_twist -> first /joint_states with the arm still
-  (max |qd| < 0.01 rad/s) (target <= 60 ms: the 50 ms timeout plus the stop);
+- watchdog stop latency: last /cmd_twist published (0.05 m/s, 100 Hz) -> first /joint_states
+  received with the arm still (max |qd| < 0.01 rad/s) (target <= 60 ms: the 50 ms timeout plus
+  delivery, one 2 ms cycle to notice, the stop at the UR5e acceleration limit and delivery back);
 - sim speed through the driver in fast mode (sim.real_time false): a 10 s trajectory through
   the action, real-time factor = trajectory time / wall time, against the named reference, the
   bare SimBackend loop (read_state + servo_j + wait_period) in this process, same run.
@@ -117,15 +118,15 @@ def main():
         # 2. Watchdog stop latency.
         pub = node.create_publisher(TwistStamped, '/cmd_twist', 10)
         latencies = []
-        for k in range(5):
+        for k in range(10):
             sign = 1 if k % 2 == 0 else -1
             twist = conversions.array_to_twist([0.05 * sign, 0, 0, 0, 0, 0], frame_id='base')
             end = time.monotonic() + 0.6
             while time.monotonic() < end:
                 twist.header.stamp = node.get_clock().now().to_msg()
                 pub.publish(twist)
+                last = time.monotonic()  # the clock starts at the last command sent, not 10 ms later
                 spin_for(node, 0.01)
-            last = time.monotonic()
             mark = len(times)
             spin_for(node, 1.0)
             still = [t for t, s in zip(times[mark:], speeds[mark:]) if s < 0.01]

@@ -31,11 +31,12 @@ def _installed_executable(package, executable):
 class NodeProcess:
     """A node started as its own process; ``stop()`` sends SIGINT and returns the exit code."""
 
-    def __init__(self, package, executable, parameters=None, log_dir=None, env=None):
+    def __init__(self, package, executable, parameters=None, log_dir=None, env=None, ros_args=()):
         self.name = f'{package}/{executable}'
         cmd = [str(_installed_executable(package, executable)), '--ros-args']
         for key, value in (parameters or {}).items():
             cmd += ['-p', f'{key}:={_param_text(value)}']
+        cmd += list(ros_args)  # e.g. ['-r', '/cmd_twist:=/teach/cmd_twist']
         log_name = f'{executable}-{os.getpid()}-{time.monotonic_ns()}.log'
         self.log_path = pathlib.Path(log_dir or ROOT / 'build' / 'test_logs') / log_name
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
@@ -83,8 +84,8 @@ def launch_node(tmp_path):
     """Start nodes; at teardown each gets SIGINT and must exit 0 without a traceback."""
     started = []
 
-    def _launch(package, executable, parameters=None, env=None):
-        node = NodeProcess(package, executable, parameters, log_dir=tmp_path, env=env)
+    def _launch(package, executable, parameters=None, env=None, ros_args=()):
+        node = NodeProcess(package, executable, parameters, log_dir=tmp_path, env=env, ros_args=ros_args)
         started.append(node)
         return node
 

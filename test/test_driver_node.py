@@ -213,6 +213,34 @@ def test_twist_moves_tcp_in_commanded_direction_and_watchdog_stops_it(launch_nod
     assert np.all(speed_after[times > still[0] + 0.1] < 0.01)  # and stays still
 
 
+def test_remapped_twist_topic_and_renamed_node_reach_the_command_thread(launch_node, ros_node):
+    # The streamed commands run on a hidden helper node; the driver's remappings and name apply to it.
+    launch_node('skillblend_driver', 'driver', {'backend': 'sim'},
+                ros_args=['-r', '__node:=arm_driver', '-r', '/cmd_twist:=/teach/cmd_twist'])
+    listener = Listener(ros_node)
+    listener.wait_ready()
+    start, _ = conversions.pose_to_arrays(listener.pose)
+    deadline = time.monotonic() + 5.0
+    while '_arm_driver_commands' not in ros_node.get_node_names() and time.monotonic() < deadline:
+        listener.spin(0.05)  # graph discovery
+    names = ros_node.get_node_names()
+    assert 'arm_driver' in names and '_arm_driver_commands' in names and 'driver' not in names, names
+    ignored = ros_node.create_publisher(TwistStamped, '/cmd_twist', 10)
+    twist = conversions.array_to_twist([0.0, 0.0, 0.05, 0.0, 0.0, 0.0], frame_id='base')
+    for _ in range(40):
+        ignored.publish(twist)
+        listener.spin(0.01)
+    unmoved, _ = conversions.pose_to_arrays(listener.pose)
+    assert np.linalg.norm(unmoved - start) < 1e-3  # the original topic is not listened to
+    pub = ros_node.create_publisher(TwistStamped, '/teach/cmd_twist', 10)
+    for _ in range(60):
+        pub.publish(twist)
+        listener.spin(0.01)
+    listener.spin(0.3)
+    end, _ = conversions.pose_to_arrays(listener.pose)
+    assert end[2] - unmoved[2] > 0.005, end - unmoved
+
+
 def test_cancel_stops_the_arm_now(launch_node, ros_node):
     start_driver(launch_node, **{'sim.real_time': True})
     listener = Listener(ros_node)

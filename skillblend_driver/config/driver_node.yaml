@@ -7,6 +7,8 @@ driver:
     control_rate: 500.0         # [Hz] control loop / RTDE frequency (the sim always steps 2 ms)
     start_tolerance: 0.05       # [rad] max |first trajectory point - current joint state| per joint
     watchdog_timeout: 0.05      # [s] twist commands older than this stop the arm
+    stop_deceleration: 10.0     # a of every stop: speedStop [m/s^2] after twists, servoStop [rad/s^2]
+                                #   otherwise (ur_rtde's default; both backends)
     feedback_rate: 25.0         # [Hz] ExecuteTrajectory feedback
     rt_priority: 0              # [-] SCHED_FIFO priority 1 ... 99 of the control thread while paced in real time
                                 #     (and of ur_rtde's threads); 0 = normal scheduling (needs CAP_SYS_NICE)
@@ -24,7 +26,6 @@ driver:
       payload_mass: -1.0        # [kg] set on connect; negative = keep the controller's setting
       payload_cog: [0.0, 0.0, 0.0]  # [m] payload centre of gravity from the flange
       watchdog_frequency: 10.0  # [Hz] robot-side RTDE watchdog minimum kick rate; 0 = off
-      stop_deceleration: 2.0    # [m/s^2] servoStop / speedStop deceleration
       gripper:
         enabled: false          # Robotiq 2F-85 through its URCap socket server on robot_ip
         port: 63352             # URCap socket port

@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from skillblend_driver import conversions, ur5e
+from skillblend_driver.command_stream_node import CommandStreamNode
 from skillblend_driver.control_loop import ControlLoop, LoopOptions, TrajectoryJob
 from skillblend_driver.node_main import spin_node
 from skillblend_driver.trajectory_check import TrajectoryError, check_trajectory
@@ -35,6 +36,8 @@ PARAMETERS = (
     ('control_rate', 500.0, 'control loop rate [Hz] (rtde update frequency; the sim steps at 500 Hz)', False),
     ('start_tolerance', 0.05, 'max |first point - current joint state| per joint [rad]', True),
     ('watchdog_timeout', 0.05, 'twist commands older than this stop the arm [s]', False),
+    ('stop_deceleration', 10.0, 'a of every stop, as speedStop [m/s^2] after twists, servoStop [rad/s^2] '
+     'otherwise (both backends)', False),
     ('feedback_rate', 25.0, 'action feedback rate [Hz]', False),
     ('rt_priority', 0, 'SCHED_FIFO priority 1 ... 99 of the control thread when paced in real time '
      '(and of the ur_rtde threads); 0 = normal scheduling', False),
@@ -49,7 +52,6 @@ PARAMETERS = (
     ('rtde.payload_mass', -1.0, 'payload set on connect [kg]; negative = leave the controller setting', False),
     ('rtde.payload_cog', [0.0, 0.0, 0.0], 'payload centre of gravity from the flange [m]', False),
     ('rtde.watchdog_frequency', 10.0, 'robot-side RTDE watchdog minimum frequency [Hz]; 0 = off', False),
-    ('rtde.stop_deceleration', 2.0, 'servoStop/speedStop deceleration [m/s^2]', False),
     ('rtde.gripper.enabled', False, 'Robotiq 2F-85 through its URCap socket on robot_ip', False),
     ('rtde.gripper.port', 63352, 'Robotiq URCap socket port', False),
     ('rtde.gripper.timeout', 1.0, 'timeout of each gripper command [s]', False),
@@ -72,8 +74,12 @@ def _make_backend(p):
             module = importlib.import_module('skillblend_sim.sim_backend')
         except ImportError as exc:
             raise SystemExit(f'backend "sim" needs the skillblend_sim package: {exc}') from exc
-        return module.SimBackend(real_time=p['sim.real_time'], object_a_offset=p['sim.object_a_offset'],
-                                 ft_noise=p['sim.ft_noise'], seed=p['sim.seed'])
+        try:
+            return module.SimBackend(real_time=p['sim.real_time'], object_a_offset=p['sim.object_a_offset'],
+                                     ft_noise=p['sim.ft_noise'], seed=p['sim.seed'],
+                                     stop_deceleration=p['stop_deceleration'])
+        except ValueError as exc:
+            raise SystemExit(f'driver: bad sim parameters: {exc}') from exc
     if p['backend'] == 'rtde':
         from skillblend_driver.robotiq_gripper import RobotiqGripper
         from skillblend_driver.rtde_backend import RtdeBackend, validate_robot_ip
@@ -89,7 +95,7 @@ def _make_backend(p):
                 connect_timeout=p['rtde.connect_timeout'], frequency=p['control_rate'],
                 payload_mass=p['rtde.payload_mass'] if p['rtde.payload_mass'] >= 0 else None,
                 payload_cog=p['rtde.payload_cog'], watchdog_frequency=p['rtde.watchdog_frequency'],
-                stop_deceleration=p['rtde.stop_deceleration'], gripper=gripper, rt_priority=p['rt_priority'])
+                stop_deceleration=p['stop_deceleration'], gripper=gripper, rt_priority=p['rt_priority'])
         except ValueError as exc:
             raise SystemExit(f'driver: bad rtde parameters: {exc}') from exc
     raise SystemExit(f'driver: unknown backend {p["backend"]!r}; use "sim" or "rtde"')
@@ -134,9 +140,11 @@ class DriverNode(Node):
         self.loop = ControlLoop(self.backend, options, on_state=self.publish_state,
                                 on_objects=self.publish_objects if self.is_sim else None, log=self._log)
 
-        self.create_subscription(TwistStamped, '/cmd_twist', self.on_twist, 10)
+        commands = [(TwistStamped, '/cmd_twist', self.on_twist, 10)]
         if self.is_sim:
-            self.create_subscription(WrenchStamped, '/sim/external_wrench', self.on_external_wrench, 10)
+            commands.append((WrenchStamped, '/sim/external_wrench', self.on_external_wrench, 10))
+        # Their own executor thread: the watchdog counts from receipt (see command_stream_node).
+        self.commands = CommandStreamNode(self, commands)
         group = ReentrantCallbackGroup()
         self.action = ActionServer(self, ExecuteTrajectory, '~/execute_trajectory', self.execute,
                                    goal_callback=lambda goal: GoalResponse.ACCEPT,
@@ -366,6 +374,7 @@ class DriverNode(Node):
         return SetParametersResult(successful=True)
 
     def shutdown(self):
+        self.commands.shutdown()
         self.loop.shutdown()
 
 

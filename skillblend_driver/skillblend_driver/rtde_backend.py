@@ -168,7 +168,7 @@ class RtdeBackend(RobotBackend):
     watchdog_frequency : float
         Minimum kick frequency [Hz] of the robot-side watchdog (setWatchdog); 0 disables it.
     stop_deceleration : float
-        servoStop / speedStop deceleration [m/s^2].
+        ``a`` of servoStop [rad/s^2] and speedStop [m/s^2] (ur_rtde's default 10).
     gripper : RobotiqGripper or None
         Connected and activated on connect when given.
     rt_priority : int
@@ -181,7 +181,7 @@ class RtdeBackend(RobotBackend):
     """
 
     def __init__(self, *, robot_ip, lookahead_time=0.1, gain=300.0, connect_timeout=5.0, frequency=500.0,
-                 payload_mass=None, payload_cog=(0.0, 0.0, 0.0), watchdog_frequency=10.0, stop_deceleration=2.0,
+                 payload_mass=None, payload_cog=(0.0, 0.0, 0.0), watchdog_frequency=10.0, stop_deceleration=10.0,
                  gripper=None, rt_priority=0, control_factory=None, receive_factory=None, probe=True):
         self.robot_ip = validate_robot_ip(robot_ip)
         if not 0.03 <= lookahead_time <= 0.2:

@@ -35,6 +35,8 @@ _GRIPPER_TRAVEL = 0.8
 _GRIPPER_CTRL_MAX = 255.0
 #: Damping of the speedL Jacobian pseudo-inverse [m] (keeps joint speeds bounded near singularities).
 _SPEEDL_DAMPING = 0.02
+#: ``a`` of speedStop / servoStop [m/s^2 or rad/s^2]: ur_rtde's default.
+DEFAULT_STOP_DECELERATION = 10.0
 
 
 class SimBackend(RobotBackend):
@@ -52,10 +54,15 @@ class SimBackend(RobotBackend):
         Standard deviation of white noise added to the force reading [N] (torque: x 0.01 m).
     q0 : array_like, shape (6,), optional
         Initial joint positions [rad]; default ``ur5e.HOME``.
+    stop_deceleration : float
+        ``a`` of :meth:`stop` (UR's speedStop [m/s^2] after speedL, servoStop [rad/s^2] otherwise).
     """
 
     def __init__(self, *, real_time=False, object_a_offset=(0.0, 0.0, 0.0), seed=0, ft_noise=0.0,
-                 q0=None):
+                 q0=None, stop_deceleration=DEFAULT_STOP_DECELERATION):
+        if not 0 < stop_deceleration < np.inf:
+            raise ValueError(f'stop_deceleration must be a positive finite number, got {stop_deceleration}')
+        self.stop_deceleration = float(stop_deceleration)
         self.period = ur5e.CONTROL_PERIOD
         self.geometry = cell.CellGeometry(tuple(float(v) for v in np.broadcast_to(object_a_offset, 3)))
         self.model = scene.build_model(self.geometry)
@@ -116,6 +123,7 @@ class SimBackend(RobotBackend):
         self._bias = np.zeros(6)
         self._external = np.zeros(6)
         self._deadline = None
+        self._stopping = None
         # Forward once more so the acceleration-stage sensors describe this state.
         mujoco.mj_step1(self.model, self.data)
 
@@ -167,6 +175,66 @@ class SimBackend(RobotBackend):
             raise ValueError(f'speed_l twist must be 6 finite numbers, got {twist!r}')
         if not np.isfinite(acceleration) or acceleration <= 0:
             raise ValueError(f'speed_l acceleration must be positive, got {acceleration!r}')
+        self._stopping = None
+        self._ramp_twist(twist, acceleration)
+
+    def hold(self):
+        """Hold the last reference position (no new motion command this period); a stop goes on."""
+        self._require_connection()
+        if self._stopping is not None:
+            self._continue_stop()
+            return
+        self._set_reference(self._q_ref, np.zeros(6))
+        self._twist[:] = 0.0
+
+    def stop(self):
+        """Stop now, as UR's speedStop / servoStop with ``a`` = :attr:`stop_deceleration`.
+
+        After speedL the twist ramps to zero at that rate [m/s^2, rad/s^2]; any other motion
+        decelerates along its line in joint space, the fastest joint at that rate [rad/s^2], so
+        all joints stop together. The ramp goes on in the following :meth:`hold` periods; any
+        motion command ends it.
+        """
+        if np.any(self._twist != 0.0):
+            self._stopping = ('speed',)
+        else:
+            self._twist[:] = 0.0
+            q, qd = self.data.qpos[self._qadr].copy(), self.data.qvel[self._vadr].copy()
+            peak = np.max(np.abs(qd))
+            if peak == 0.0:
+                self._set_reference(q, np.zeros(6))
+                return
+            self._q_ref = q
+            self._stopping = ('joint', qd / peak, peak)
+        self._continue_stop()
+
+    def _continue_stop(self):
+        stopping = self._stopping
+        if stopping[0] == 'speed':
+            qd_before = self._qd_ref
+            self._ramp_twist(np.zeros(6), self.stop_deceleration)
+            # The deceleration as asked is fed forward, not clipped to the planning limit.
+            self._qdd_ref = (self._qd_ref - qd_before) / self.period
+            if np.any(self._twist != 0.0):
+                self._stopping = stopping
+            else:
+                self._stopping = None
+            return
+        _, direction, speed = stopping
+        step = self.stop_deceleration * self.period
+        if speed <= step:  # at rest within this period: the remaining distance is speed^2 / 2a
+            self._stopping = None
+            self._q_ref = self._q_ref + direction * (0.5 * speed * speed / self.stop_deceleration)
+            self._qd_ref, self._qdd_ref = np.zeros(6), np.zeros(6)
+        else:
+            self._stopping = ('joint', direction, speed - step)
+            self._q_ref = self._q_ref + direction * ((speed - 0.5 * step) * self.period)
+            self._qd_ref = direction * (speed - step)
+            self._qdd_ref = -direction * self.stop_deceleration
+        self._q_ref = np.clip(self._q_ref, ur5e.POSITION_LOWER, ur5e.POSITION_UPPER)
+
+    def _ramp_twist(self, twist, acceleration):
+        """Move the commanded twist toward ``twist`` by at most ``acceleration`` x period; follow it."""
         step = acceleration * self.period
         for part in (slice(0, 3), slice(3, 6)):
             delta = twist[part] - self._twist[part]
@@ -174,17 +242,6 @@ class SimBackend(RobotBackend):
             self._twist[part] += delta if norm <= step else delta * (step / norm)
         qd = self._limit_velocity(self._joint_velocity(self._twist))
         self._set_reference(self._q_ref + qd * self.period, qd)
-
-    def hold(self):
-        """Hold the last reference position (no new motion command this period)."""
-        self._require_connection()
-        self._set_reference(self._q_ref, np.zeros(6))
-        self._twist[:] = 0.0
-
-    def stop(self):
-        """Stop now: the reference becomes the measured position, at rest."""
-        self._set_reference(self.data.qpos[self._qadr].copy(), np.zeros(6))
-        self._twist[:] = 0.0
 
     def wait_period(self):
         """Advance the simulation by one control period; in real time, keep wall-clock pace.
@@ -291,6 +348,7 @@ class SimBackend(RobotBackend):
         return qd / scale if scale > 1.0 else qd
 
     def _set_reference(self, q, qd):
+        self._stopping = None
         q = np.clip(q, ur5e.POSITION_LOWER, ur5e.POSITION_UPPER)
         self._qdd_ref = np.clip((qd - self._qd_ref) / self.period,
                                 -ur5e.ACCELERATION_LIMITS, ur5e.ACCELERATION_LIMITS)

@@ -132,6 +132,61 @@ def test_speed_l_moves_the_flange_in_the_commanded_direction_at_the_commanded_sp
     assert np.abs(backend.read_state().qd).max() < 1e-3
 
 
+def _stop_trace(backend, periods=40):
+    """stop(), then hold(); per period after the step: (flange position (3,), q (6,), max |qd|)."""
+    backend.stop()
+    trace = []
+    for _ in range(periods):
+        backend.wait_period()
+        state = backend.read_state()
+        trace.append((state.tcp_position, state.q, np.abs(state.qd).max()))
+        backend.hold()
+    return trace
+
+
+@pytest.mark.parametrize('a', [10.0, 2.0])
+def test_stop_after_speed_l_ramps_the_twist_down_at_the_stop_deceleration(a):
+    # As speedStop(a): from v the flange slows by a every second and is at rest after v / a.
+    backend = SimBackend(stop_deceleration=a)
+    backend.connect()
+    v = 0.05
+    for _ in range(300):
+        backend.speed_l(np.array([v, 0, 0, 0, 0, 0]), 1.0)
+        backend.wait_period()
+    start = backend.read_state().tcp_position
+    trace = _stop_trace(backend, periods=int(2 * v / a / backend.period) + 20)
+    positions = np.array([start] + [p for p, _, _ in trace])
+    speeds = np.linalg.norm(np.diff(positions, axis=0), axis=1) / backend.period
+    # The twist of period k (from 0) is already reduced k + 1 times.
+    expected = np.maximum(0.0, v - a * backend.period * np.arange(1, len(speeds) + 1))
+    np.testing.assert_allclose(speeds, expected, atol=0.1 * v)
+    assert np.all(np.diff(speeds[:int(v / a / backend.period)]) < 0)  # slowing down all the way
+    assert trace[-1][2] < 5e-3
+
+
+def test_stop_after_servo_motion_brings_all_joints_to_rest_together():
+    # As servoStop(a): the fastest joint decelerates at a, the others in proportion (one line).
+    a = 10.0
+    backend = SimBackend(stop_deceleration=a)
+    backend.connect()
+    qd = np.array([0.4, -0.2, 0.3, 0.1, -0.4, 0.2])
+    q = ur5e.HOME.copy()
+    for _ in range(250):
+        q = q + qd * backend.period
+        backend.servo_j(q)
+        backend.wait_period()
+    start = backend.read_state().q
+    trace = _stop_trace(backend, periods=60)
+    qs = np.array([q for _, q, _ in trace])
+    travel = qs[-1] - start
+    # Rest-to-rest distance of each joint at deceleration a |qd_i| / max|qd|: qd_i * t_stop / 2.
+    np.testing.assert_allclose(travel, qd * (0.4 / a) / 2, atol=0.003)
+    n = int(round(0.4 / a / backend.period))
+    assert max(s for _, _, s in trace[n + 3:]) < 0.01
+    with pytest.raises(ValueError, match='stop_deceleration'):
+        SimBackend(stop_deceleration=0.0)
+
+
 def test_speed_l_rotates_about_the_commanded_axis(backend):
     twist = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.3])
     start = backend.read_state()
