@@ -158,19 +158,30 @@ def bench_service():
             for method in ('dmp', 'gmr'):
                 r = call(learn, LearnSkill.Request(skill=skill, method=method, demos=[skill], trim_idle=True))
                 assert r.success, r.message
-        for method in ('gmr', 'dmp'):
+        # The full method (all-false BlendOptions would be the plain concatenation).
+        FULL = BlendOptions(parabolic_blend=True, gmr_tolerance=True, qp_transition=True, time_parameterize=True)
+        def latency(method, label):
             steps = [SkillStep(skill=s, method=method) for s in ['Up_B', 'Down_B'] * 3]
             req = SequenceSkills.Request(steps=steps, start_configuration=ur5e.HOME.tolist(),
-                                         end_configuration=ur5e.HOME.tolist(), options=BlendOptions())
+                                         end_configuration=ur5e.HOME.tolist(), options=FULL)
             times = []
             for _ in range(5):
                 t0 = time.perf_counter()
                 res = call(seq, req)
                 times.append(time.perf_counter() - t0)
                 assert res.success, res.message
-            print(f'{method}: 6 steps, {res.metrics.n_points} points ({res.metrics.duration:.2f} s): latency best '
-                  f'{min(times):.3f} s, median {np.median(times):.3f} s (target 0.5 s: '
-                  f'{"met" if np.median(times) <= 0.5 else "NOT met"})')
+            print(f'{method} [{label}]: 6 steps, plan {res.metrics.n_points} samples ({res.metrics.duration:.2f} s), '
+                  f'message {len(res.trajectory.points)} points: latency best {min(times):.3f} s, median '
+                  f'{np.median(times):.3f} s (target 0.5 s: {"met" if np.median(times) <= 0.5 else "NOT met"})')
+            return float(np.median(times))
+
+        default = {m: latency(m, 'default trajectory_dt 0.01 s') for m in ('gmr', 'dmp')}
+        # Reference, same run: the plan returned at every 2 ms sample (trajectory_dt 0).
+        blend.stop()
+        print_split(blend)
+        blend = ros_testing.NodeProcess('skillblend_blend', 'blend', {'trajectory_dt': 0.0}, log_dir=tmp)
+        full = latency('gmr', 'reference: trajectory_dt 0, every 2 ms sample')
+        print(f'gmr latency ratio default / every-sample reference: {default["gmr"] / full:.2f}')
         # the core alone on the same skills, for the split between generation/transport and sequencing
         from skillblend_blend.sequencer import SequenceOptions, SkillTrajectory, sequence
         from skillblend_driver.conversions import joint_trajectory_to_arrays
@@ -190,6 +201,14 @@ def bench_service():
         node.destroy_node()
         rclpy.try_shutdown()
         print(f'lfd exit {lfd.stop()}, blend exit {blend.stop()}')
+        print_split(blend)
+
+
+def print_split(blend):
+    """The blend node's own split of each request (generation, sequencing, response message)."""
+    for line in blend.output().splitlines():
+        if 'generate call' in line:
+            print('  blend node:', line.split(']: ')[-1])
 
 
 if __name__ == '__main__':

@@ -155,3 +155,16 @@ def wait_for(predicate, node, timeout=10.0):
             return True
         rclpy.spin_once(node, timeout_sec=0.01)
     return predicate()
+
+
+def streamed_trajectory(msg, dt=0.002):
+    """(t, q) of a JointTrajectory as the driver streams it: its interpolation, sampled every ``dt``."""
+    import numpy as np
+
+    from skillblend_driver.conversions import joint_trajectory_to_arrays
+    from skillblend_driver.interpolation import JointInterpolator
+
+    t, q, qd, qdd = joint_trajectory_to_arrays(msg)
+    interpolator = JointInterpolator(t, q, qd, qdd)
+    ts = np.arange(0.0, t[-1] + 0.5 * dt, dt)
+    return ts, np.array([interpolator(x)[0] for x in ts])

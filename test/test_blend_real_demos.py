@@ -17,10 +17,9 @@ import subprocess
 
 import numpy as np
 import pytest
-from ros_testing import ROOT, call_service
+from ros_testing import ROOT, call_service, streamed_trajectory
 
 from skillblend_driver import ur5e
-from skillblend_driver.conversions import joint_trajectory_to_arrays
 from skillblend_msgs.msg import BlendOptions
 
 #: every joining method on (all flags false means plain concatenation)
@@ -61,7 +60,8 @@ def test_object_b_sequence(shared_demos, tmp_path, launch_node, ros_node):
                                      end_configuration=ur5e.HOME.tolist(), options=FULL_OPTIONS)
         res = call_service(ros_node, seq, req, 120)
         assert res.success, res.message
-        t, q, _, _ = joint_trajectory_to_arrays(res.trajectory)
+        # what the driver streams: its interpolation of the returned (10 ms) points, every 2 ms
+        t, q = streamed_trajectory(res.trajectory, DT)
         v = np.diff(q, axis=0) / np.diff(t)[:, None]
         a = np.diff(v, axis=0) / DT
         jump = np.linalg.norm(np.diff(v, axis=0), axis=1).max()
@@ -74,7 +74,7 @@ def test_object_b_sequence(shared_demos, tmp_path, launch_node, ros_node):
         assert np.all(ur5e.within_position_limits(q))
         assert np.all(np.abs(v) <= ur5e.VELOCITY_LIMITS)
         assert np.all(np.abs(a) <= ur5e.ACCELERATION_LIMITS)
-        assert jump <= np.linalg.norm(amax) * DT * 1.01, f'{plan}: velocity jump {jump}'
+        assert jump <= np.linalg.norm(amax) * DT * 1.15, f'{plan}: velocity jump {jump}'  # 1.15: interpolation
         if b.duration > p.duration:
             failures.append(f'{plan}: blended {b.duration:.3f} s longer than plain {p.duration:.3f} s')
         # every version: the blended peak is at most the acceleration limit in use

@@ -1,6 +1,9 @@
 blend:
   ros__parameters:
-    dt: 0.002                    # output sample period [s] (asked of /lfd/generate_skill too)
+    dt: 0.002                    # sample period of generation (asked of /lfd/generate_skill), planning,
+                                 #   the limit checks and execution [s]
+    trajectory_dt: 0.01          # [s] between the points of the returned trajectory, a multiple of dt (each with
+                                 #   positions, velocities, accelerations; the driver interpolates); 0 = every dt
     defaults:
       blend_window: 20           # samples replaced each side of a junction [1] (BlendOptions 0 = this)
       velocity_scale: 0.5        # fraction of the UR5e joint velocity limits [1]

@@ -33,7 +33,14 @@ class BlendNode(Node):
         def declare(name, value, description):
             return self.declare_parameter(name, value, ParameterDescriptor(description=description)).value
 
-        self.dt = declare('dt', 0.002, 'output sample period [s]')
+        self.dt = declare('dt', 0.002, 'sample period of generation, planning, checks and execution [s]')
+        self.trajectory_dt = declare('trajectory_dt', 0.01,
+                                     'time between the points of the returned trajectory [s], a multiple of dt '
+                                     '(each with positions, velocities, accelerations, which the driver '
+                                     'interpolates); 0 = every dt sample')
+        if not (0.0 < self.dt <= 0.1 and 0.0 <= self.trajectory_dt <= 1.0):
+            raise SystemExit(f'blend: dt must be in (0, 0.1] s and trajectory_dt in [0, 1] s, got '
+                             f'{self.dt} and {self.trajectory_dt}')
         self.defaults = {
             'blend_window': declare('defaults.blend_window', 20, 'samples replaced each side of a junction [1]'),
             'velocity_scale': declare('defaults.velocity_scale', 0.5, 'fraction of the UR5e velocity limits [1]'),
@@ -92,7 +99,9 @@ class BlendNode(Node):
         clock.append(time.perf_counter())
         result = sequence(skills, start, end, options, self.dt)
         clock.append(time.perf_counter())
-        response.trajectory = self._trajectory(result.t, result.q)
+        # The plan is made and checked every dt; the caller gets it every trajectory_dt (at 2 ms a
+        # 27 s sequence is a 13.5k-point message, 0.3 s to build and read back).
+        response.trajectory = self._trajectory(result.t, result.q, self.trajectory_dt)
         response.metrics = metrics_message(result.t, result.q)
         response.unblended_metrics = metrics_message(result.plain_t, result.plain_q)
         clock.append(time.perf_counter())
@@ -148,10 +157,20 @@ class BlendNode(Node):
             raise _Failure(f'{what} failed: {future.exception()}')
         return future.result()
 
-    def _trajectory(self, t, q):
-        # positions and velocities (central differences); accelerations are left out: they
-        # cost a third of the message time and the driver interpolates positions.
-        return arrays_to_joint_trajectory(t, q, np.gradient(q, t, axis=0))
+    def _trajectory(self, t, q, spacing=0.0):
+        """Points ``spacing`` [s] apart (and the last): positions, velocities, accelerations.
+
+        Velocities and accelerations are central differences at dt. With ``spacing`` 0 (the
+        segments sent to the driver) every sample is a point and accelerations are left out:
+        they would cost a third of the message time and the driver interpolates positions.
+        """
+        qd = np.gradient(q, t, axis=0)
+        stride = max(1, int(round(spacing / self.dt)))
+        if stride == 1:
+            return arrays_to_joint_trajectory(t, q, qd)
+        keep = np.unique(np.r_[np.arange(0, len(t), stride), len(t) - 1])
+        qdd = np.gradient(qd, t, axis=0)
+        return arrays_to_joint_trajectory(t[keep], q[keep], qd[keep], qdd[keep])
 
     # --- execution -----------------------------------------------------------------------
     def _execute(self, result, response):

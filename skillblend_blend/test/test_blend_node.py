@@ -1,7 +1,7 @@
 """The real blend node over rclpy, against the real lfd node (skills learned from synthetic demo bags)."""
 import numpy as np
 import pytest
-from ros_testing import call_service
+from ros_testing import call_service, streamed_trajectory
 
 from skillblend_driver import ur5e
 from skillblend_driver.conversions import joint_trajectory_to_arrays
@@ -45,18 +45,23 @@ def test_sequence_through_real_lfd(tmp_path, launch_node, ros_node):
                                  end_configuration=ur5e.HOME.tolist(), options=FULL_OPTIONS)
     res = call_service(ros_node, seq, req, 60)
     assert res.success, res.message
-    t, q, qd, _ = joint_trajectory_to_arrays(res.trajectory)
+    t, q, qd, qdd = joint_trajectory_to_arrays(res.trajectory)
     assert np.allclose(q[0], ur5e.HOME) and np.allclose(q[-1], ur5e.HOME)
-    assert np.allclose(np.diff(t), DT, atol=1e-8)
-    # metrics in the response are the metrics of the returned trajectory (computed here independently)
-    v = np.diff(q, axis=0) / np.diff(t)[:, None]
-    assert res.metrics.n_points == len(t)
-    assert np.allclose(res.metrics.peak_velocity, np.abs(v).max(axis=0), rtol=1e-6)
-    assert res.metrics.max_velocity_jump == pytest.approx(np.linalg.norm(np.diff(v, axis=0), axis=1).max(), rel=1e-6)
+    # the returned points are trajectory_dt (10 ms) apart, each with velocities and accelerations
+    assert np.allclose(np.diff(t)[:-1], 0.01, atol=1e-8) and 0 < t[-1] - t[-2] <= 0.01 + 1e-9
+    assert qd is not None and qdd is not None
+    # metrics describe the plan at dt; the driver's interpolation of the points (computed here
+    # independently) is that plan: same duration and peaks, no jump, inside the limits in use
+    ts, qs = streamed_trajectory(res.trajectory, DT)
+    v = np.diff(qs, axis=0) / DT
+    assert res.metrics.n_points == len(ts) and res.metrics.duration == pytest.approx(ts[-1], abs=1e-6)
+    assert np.allclose(res.metrics.peak_velocity, np.abs(v).max(axis=0), rtol=0.02, atol=1e-3)
+    assert np.linalg.norm(np.diff(v, axis=0), axis=1).max() <= 1.15 * res.metrics.max_velocity_jump
     # these demos start and end at rest, so both may peak at one sample at the acceleration limit
     assert res.metrics.max_velocity_jump <= res.unblended_metrics.max_velocity_jump
     limits_a = ur5e.ACCELERATION_LIMITS * 0.5
-    assert np.all(np.abs(np.diff(v, axis=0) / DT) <= limits_a * 1.01)
+    assert np.all(np.abs(qdd) <= limits_a * 1.01)
+    assert np.all(np.abs(np.diff(v, axis=0) / DT) <= limits_a * 1.15)  # interpolation between 10 ms points
 
     # bad input: the node answers success false and stays up
     bad = [

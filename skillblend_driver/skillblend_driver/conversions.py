@@ -2,6 +2,8 @@
 
 Quaternions are (x, y, z, w) on both sides.
 """
+from array import array
+
 import numpy as np
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
@@ -31,21 +33,32 @@ def arrays_to_joint_trajectory(t, q, qd=None, qdd=None, joint_names=ur5e.JOINT_N
         Positions [rad], velocities [rad/s], accelerations [rad/s^2]; qd/qdd optional.
     """
     t = np.asarray(t, dtype=float)
-    q = np.asarray(q, dtype=float)
+    ns = np.rint(t * 1e9).astype(np.int64)
+    secs, nanos = (ns // 1_000_000_000).tolist(), (ns % 1_000_000_000).tolist()
+    # array('d') rows: the message setters take them as they are; lists are checked value by
+    # value, which made a 13k-point trajectory cost ~0.15 s to build.
+    rows = [None if a is None else [array('d', r) for r in np.asarray(a, dtype=np.float64)]
+            for a in (q, qd, qdd)]
     msg = JointTrajectory()
     msg.joint_names = list(joint_names)
     points = []
     for i in range(len(t)):
         p = JointTrajectoryPoint()
-        p.positions = q[i].tolist()
-        if qd is not None:
-            p.velocities = np.asarray(qd[i], dtype=float).tolist()
-        if qdd is not None:
-            p.accelerations = np.asarray(qdd[i], dtype=float).tolist()
-        p.time_from_start = seconds_to_duration(t[i])
+        p.positions = rows[0][i]
+        if rows[1] is not None:
+            p.velocities = rows[1][i]
+        if rows[2] is not None:
+            p.accelerations = rows[2][i]
+        d = p.time_from_start
+        d.sec, d.nanosec = secs[i], nanos[i]
         points.append(p)
     msg.points = points
     return msg
+
+
+def float64_sequence(values):
+    """An ndarray as the value of a float64[] message field, without per-value checks."""
+    return array('d', np.ascontiguousarray(values, dtype=np.float64).ravel().tobytes())
 
 
 def joint_trajectory_to_arrays(msg):
@@ -57,16 +70,27 @@ def joint_trajectory_to_arrays(msg):
     q : ndarray, shape (n, dof)
     qd, qdd : ndarray, shape (n, dof), or None
     """
-    n = len(msg.points)
+    points = msg.points
+    n = len(points)
     dof = len(msg.joint_names)
-    t = np.array([duration_to_seconds(p.time_from_start) for p in msg.points], dtype=float)
-    q = np.array([list(p.positions) for p in msg.points], dtype=float).reshape(n, -1) if n else np.zeros((0, dof))
+    t = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in points], dtype=float)
+
+    def rows(field):
+        values = [getattr(p, field) for p in points]
+        width = len(values[0]) if n else dof
+        if any(len(v) != width for v in values):
+            return None, width
+        # float64[] fields arrive as array('d'): join their bytes instead of converting each value
+        flat = b''.join(v.tobytes() if isinstance(v, array) else array('d', v).tobytes() for v in values)
+        return np.frombuffer(flat, dtype=np.float64).reshape(n, width).copy(), width
+
+    q, width = rows('positions')
+    if q is None:
+        raise ValueError('the points of this JointTrajectory have different numbers of positions')
 
     def optional(field):
-        rows = [list(getattr(p, field)) for p in msg.points]
-        if n == 0 or any(len(r) != q.shape[1] for r in rows):
-            return None
-        return np.array(rows, dtype=float)
+        a, w = rows(field)
+        return a if n and a is not None and w == width else None
 
     return t, q, optional('velocities'), optional('accelerations')
 

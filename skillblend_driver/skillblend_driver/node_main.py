@@ -1,5 +1,6 @@
 """The Jazzy ``main`` every skillblend node uses: spin, exit 0 on SIGINT without a traceback."""
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
 
@@ -27,5 +28,9 @@ def spin_node(node_factory, args=None, threads=1):
             if shutdown is not None:
                 shutdown()
             node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            rclpy.try_shutdown()
+        except RCLError:
+            # SIGINT's handler shut the context down between try_shutdown's check and its call.
+            pass
     return 0

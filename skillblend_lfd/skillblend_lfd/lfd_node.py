@@ -13,7 +13,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from skillblend_driver import ur5e
-from skillblend_driver.conversions import arrays_to_joint_trajectory
+from skillblend_driver.conversions import arrays_to_joint_trajectory, float64_sequence
 from skillblend_driver.node_main import spin_node
 from skillblend_lfd.bag_io import BagError, read_demo_bag
 from skillblend_lfd.demo_paths import RequestError, resolve_demos
@@ -142,7 +142,7 @@ class LfdNode(Node):
             return response
         response.trajectory = arrays_to_joint_trajectory(traj.t, traj.q, traj.qd, traj.qdd, ur5e.JOINT_NAMES)
         if traj.cov is not None:
-            response.covariance = traj.cov.ravel().tolist()
+            response.covariance = float64_sequence(traj.cov)
         response.success = True
         response.message = (f'{request.method} {skill.space} skill {request.skill!r}: {len(traj.t)} points '
                             f'over {traj.t[-1]:.3f} s')
