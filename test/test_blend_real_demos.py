@@ -3,7 +3,8 @@
 For DMP-only, GMR-only and mixed: blended vs plain concatenation (rest-to-rest trapezoidal moves
 under the same limits), printed side by side. Targets of issue 4: peak |qdd| at least 70 % lower,
 duration no longer, no velocity jump (at most one sample of the acceleration limit), every
-sample inside the UR5e limits. Numbers are recomputed here from the returned trajectory.
+sample inside the UR5e limits. Numbers are recomputed here from the driver's interpolation of the
+returned points (every 10 ms), sampled every 2 ms as it streams them.
 
 Known shortfall (reported as XFAIL with the numbers, after every other check has passed): for
 DMP-only the plain concatenation has no big jump (its DMPs start and end almost at rest; its
