@@ -82,17 +82,24 @@ class SkillCommander(Node):
                               f'{self.discovery_timeout:g} s): start it with `skillblend up`'
                               + (f' or `{how}`' if how else ''))
 
-    def call(self, name, request, timeout=60.0):
-        """Call service ``name`` and return the response; NodeNotRunningError / TimeoutError otherwise."""
+    def call(self, name, request, timeout=60.0, attempts=1):
+        """Call service ``name`` and return the response; NodeNotRunningError / TimeoutError otherwise.
+
+        ``attempts`` > 1 (idempotent requests only) splits ``timeout`` and asks again when no answer
+        came: a server that has just appeared can drop its first response, since Fast DDS may not
+        have matched the way back yet ("failed to send response (timeout)" in the server's log).
+        """
         client = self._client(name)
         if not client.wait_for_service(timeout_sec=self.discovery_timeout):
             raise self._not_running(name)
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(self, future, timeout_sec=timeout)
-        if not future.done():
+        for _ in range(attempts):
+            future = client.call_async(request)
+            rclpy.spin_until_future_complete(self, future, timeout_sec=timeout / attempts)
+            if future.done():
+                return future.result()
             client.remove_pending_request(future)
-            raise TimeoutError(f'{name} did not answer within {timeout:g} s')
-        return future.result()
+        raise TimeoutError(f'{name} did not answer within {timeout:g} s'
+                           + (f' ({attempts} attempts)' if attempts > 1 else ''))
 
     def spin_until(self, predicate, timeout):
         """Spin until ``predicate()`` is true or ``timeout`` [s] passes; return its last value."""
@@ -138,15 +145,15 @@ class SkillCommander(Node):
         return self.call('/recorder/stop', StopRecording.Request(), 30.0)
 
     def enable_admittance(self, enable):
-        return self.call('/admittance/enable', SetBool.Request(data=bool(enable)), 10.0)
+        return self.call('/admittance/enable', SetBool.Request(data=bool(enable)), 10.0, attempts=3)
 
     # --- driver
     def stop_robot(self):
-        return self.call('/driver/stop', Trigger.Request(), 10.0)
+        return self.call('/driver/stop', Trigger.Request(), 10.0, attempts=3)
 
     def reset_sim(self):
         """Sim only: the cell back in its initial state (arm at home, peg in B, gripper open)."""
-        return self.call('/driver/reset_sim', Trigger.Request(), 10.0)
+        return self.call('/driver/reset_sim', Trigger.Request(), 12.0, attempts=3)
 
     def set_gripper(self, position):
         return self.call('/driver/set_gripper', SetGripper.Request(position=float(position)), 30.0)
@@ -156,7 +163,7 @@ class SkillCommander(Node):
         req = SetParameters.Request()
         for name, value in values.items():
             req.parameters.append(Parameter(name=name, value=_parameter_value(value)))
-        result = self.call('/driver/set_parameters', req, 10.0)
+        result = self.call('/driver/set_parameters', req, 10.0, attempts=3)
         failed = [f'{p.name}: {r.reason}' for p, r in zip(req.parameters, result.results) if not r.successful]
         if failed:
             raise RuntimeError('driver refused parameters: ' + '; '.join(failed))
