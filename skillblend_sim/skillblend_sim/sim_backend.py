@@ -155,6 +155,7 @@ class SimBackend(RobotBackend):
         """Track joint positions ``q`` [rad], shape (6,), this period (servoJ)."""
         self._require_connection()
         q = self._checked_q(q, 'servo_j q')
+        self._stopping = None
         qd = self._limit_velocity((q - self._q_ref) / self.period)
         self._set_reference(self._q_ref + qd * self.period, qd)
         self._twist[:] = 0.0
@@ -198,10 +199,10 @@ class SimBackend(RobotBackend):
         if np.any(self._twist != 0.0):
             self._stopping = ('speed',)
         else:
-            self._twist[:] = 0.0
             q, qd = self.data.qpos[self._qadr].copy(), self.data.qvel[self._vadr].copy()
             peak = np.max(np.abs(qd))
             if peak == 0.0:
+                self._stopping = None
                 self._set_reference(q, np.zeros(6))
                 return
             self._q_ref = q
@@ -215,9 +216,7 @@ class SimBackend(RobotBackend):
             self._ramp_twist(np.zeros(6), self.stop_deceleration)
             # The deceleration as asked is fed forward, not clipped to the planning limit.
             self._qdd_ref = (self._qd_ref - qd_before) / self.period
-            if np.any(self._twist != 0.0):
-                self._stopping = stopping
-            else:
+            if not np.any(self._twist != 0.0):
                 self._stopping = None
             return
         _, direction, speed = stopping
@@ -348,7 +347,6 @@ class SimBackend(RobotBackend):
         return qd / scale if scale > 1.0 else qd
 
     def _set_reference(self, q, qd):
-        self._stopping = None
         q = np.clip(q, ur5e.POSITION_LOWER, ur5e.POSITION_UPPER)
         self._qdd_ref = np.clip((qd - self._qd_ref) / self.period,
                                 -ur5e.ACCELERATION_LIMITS, ur5e.ACCELERATION_LIMITS)
