@@ -12,10 +12,16 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from skillblend_driver import ur5e
 
 
+def _sec_nanosec(t):
+    """Times [s], array_like -> (sec, nanosec) int64 arrays, rounded to the nanosecond, carry included."""
+    ns = np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+    return ns // 1_000_000_000, ns % 1_000_000_000
+
+
 def seconds_to_duration(t):
     """Time [s] as builtin_interfaces/Duration (rounded to the nanosecond, carry included)."""
-    ns = int(round(float(t) * 1e9))
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = _sec_nanosec(t)
+    return Duration(sec=int(sec), nanosec=int(nanosec))
 
 
 def duration_to_seconds(d):
@@ -32,17 +38,15 @@ def arrays_to_joint_trajectory(t, q, qd=None, qdd=None, joint_names=ur5e.JOINT_N
     q, qd, qdd : ndarray, shape (n, dof)
         Positions [rad], velocities [rad/s], accelerations [rad/s^2]; qd/qdd optional.
     """
-    t = np.asarray(t, dtype=float)
-    ns = np.rint(t * 1e9).astype(np.int64)
-    secs, nanos = (ns // 1_000_000_000).tolist(), (ns % 1_000_000_000).tolist()
+    secs, nanos = (a.tolist() for a in _sec_nanosec(t))
     # array('d') rows: the message setters take them as they are; lists are checked value by
     # value, which made a 13k-point trajectory cost ~0.15 s to build.
-    rows = [None if a is None else [array('d', r) for r in np.asarray(a, dtype=np.float64)]
+    rows = [None if a is None else [float64_sequence(r) for r in np.asarray(a, dtype=np.float64)]
             for a in (q, qd, qdd)]
     msg = JointTrajectory()
     msg.joint_names = list(joint_names)
     points = []
-    for i in range(len(t)):
+    for i in range(len(secs)):
         p = JointTrajectoryPoint()
         p.positions = rows[0][i]
         if rows[1] is not None:
@@ -73,7 +77,7 @@ def joint_trajectory_to_arrays(msg):
     points = msg.points
     n = len(points)
     dof = len(msg.joint_names)
-    t = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in points], dtype=float)
+    t = np.array([duration_to_seconds(p.time_from_start) for p in points], dtype=float)
 
     def rows(field):
         values = [getattr(p, field) for p in points]
