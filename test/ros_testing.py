@@ -167,4 +167,4 @@ def streamed_trajectory(msg, dt=0.002):
     t, q, qd, qdd = joint_trajectory_to_arrays(msg)
     interpolator = JointInterpolator(t, q, qd, qdd)
     ts = np.arange(0.0, t[-1] + 0.5 * dt, dt)
-    return ts, np.array([interpolator(x)[0] for x in ts])
+    return ts, interpolator(ts)[0]

@@ -84,7 +84,11 @@ def derivatives(t, q):
     qddd : ndarray, shape (n-3, dof)
         Empty (0 rows) when there are too few samples.
     """
-    t, q = _validated(t, q)
+    return _differences(*_validated(t, q))
+
+
+def _differences(t, q):
+    """:func:`derivatives` of already validated samples."""
     dof = q.shape[1]
     if len(t) < 2:
         empty = np.zeros((0, dof))
@@ -116,7 +120,7 @@ def compute_metrics(t, q):
     """
     t, q = _validated(t, q)
     dof = q.shape[1]
-    qd, qdd, qddd = derivatives(t, q)
+    qd, qdd, qddd = _differences(t, q)
 
     def peak(x):
         return np.abs(x).max(axis=0) if len(x) else np.zeros(dof)
