@@ -8,6 +8,7 @@ The twist watchdog counts from receipt, so that delay was stop latency.
 import threading
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 
@@ -25,6 +26,7 @@ class CommandStreamNode:
                                       start_parameter_services=False)
         for msg_type, topic, callback, depth in subscriptions:
             self.node.create_subscription(msg_type, parent.resolve_topic_name(topic), callback, depth)
+        self._context = parent.context
         self.executor = SingleThreadedExecutor(context=parent.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name=f'{parent.get_name()}_commands', daemon=True)
@@ -35,6 +37,10 @@ class CommandStreamNode:
             self.executor.spin()
         except ExternalShutdownException:
             pass
+        except RCLError:
+            # SIGINT's handler shut the context down while spin_once built its wait set.
+            if self._context.ok():
+                raise
 
     def shutdown(self):
         """Stop the thread and destroy the helper node. Safe to call twice."""
