@@ -325,6 +325,8 @@ def test_sigint_exits_cleanly_and_real_time_switch_at_run_time(launch_node, ros_
     response = call_service(ros_node, client, SetParameters.Request(
         parameters=[Parameter(name='sim.real_time', value=value)]))
     assert response.results[0].successful
+    # Take what real time queued up first: the count below is of what fast mode published.
+    listener.spin(0.3)
     # Fast mode: 4 s of motion take less wall clock than in real time (typically ~1 s).
     t0 = time.monotonic()
     n0 = len(listener.joint_times)
