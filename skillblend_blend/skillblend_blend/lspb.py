@@ -257,25 +257,37 @@ def _junction_blend(before, after, dt, window, limits, gap_time, end_fraction, g
     knots.append(p1)
     knots = np.array(knots)
     g = max(float(np.max(np.abs(gap) / limits.velocity)), 2 * dt, gap_time) if has_gap else 0.0
-    last_error = ''
-    for _ in range(max_attempts):
-        g_steps = int(np.ceil(g / dt - 1e-9)) if has_gap else 0
+
+    def attempt(g_steps):
+        """The blend with a gap segment of ``g_steps`` samples, or the reason it fails."""
         seg = np.array([{'a': wa, 'gap': g_steps, 'b': wb}[kind] * dt for kind in seg_kinds])
         tau = np.concatenate([[0.0], np.cumsum(seg)])
-        tb = _choose_blends(seg, end_fraction)
         try:
-            blend = lspb(knots, tau, v0, v1, tb, dt)
+            blend = lspb(knots, tau, v0, v1, _choose_blends(seg, end_fraction), dt)
         except BlendError as exc:
-            last_error = str(exc)
-            g = max(g, dt) * growth
-            continue
+            return None, str(exc)
         problem = _limit_problem(blend, limits, dt)
-        if problem is None:
+        return (blend, '') if problem is None else (None, problem)
+
+    last_error = ''
+    failed_steps = None  # the longest gap segment known to fail
+    for _ in range(max_attempts):
+        g_steps = int(np.ceil(g / dt - 1e-9)) if has_gap else 0
+        blend, last_error = attempt(g_steps)
+        if blend is not None:
+            if failed_steps is not None:
+                # Growth overshoots by up to ``growth``; bisect back toward the shortest gap
+                # segment that still fits, so a time-parameterised blend is as short as it can be.
+                lo, hi = failed_steps, g_steps
+                while hi - lo > 1:
+                    mid = (lo + hi) // 2
+                    shorter, _ = attempt(mid)
+                    lo, hi, blend = (lo, mid, shorter) if shorter is not None else (mid, hi, blend)
             return JunctionBlend(blend, len(before) - wa, wb, window, float(np.abs(gap).max()))
-        last_error = problem
         if not has_gap:
             break
-        g = g * growth
+        failed_steps = g_steps
+        g = max(g, dt) * growth
     raise BlendError(f'no LSPB inside the limits ({last_error})')
 
 

@@ -83,3 +83,24 @@ def test_rest_point_to_skill():
     jb = junction_blend(rest, b, DT, 20, Limits.ur5e())
     assert np.allclose(jb.blend.q[0], rest[0])
     assert np.allclose(velocity_at(jb.blend, [0.0])[0], 0.0)
+
+
+
+def test_time_parameterised_gap_segment_is_the_shortest_that_fits():
+    # A gap whose segment must be longer than its velocity bound (acceleration-limited): the gap
+    # segment found (growth, then bisection) fits, and one sample shorter exceeds a limit.
+    from skillblend_blend.lspb import _choose_blends, _limit_problem
+    a, b = two_skills(np.array([0.12, -0.05, 0.1, 0.0, 0.02, -0.1]))
+    limits = Limits.ur5e()
+    jb = junction_blend(a, b, DT, 20, limits)
+    w, tau = jb.window, jb.blend.knot_times
+    assert len(tau) == 4 and _limit_problem(jb.blend, limits, DT) is None  # [window, gap, window]
+    assert tau[2] - tau[1] > np.abs(b[0] - a[-1]).max() / limits.velocity.max() + DT  # not velocity-bound
+    shorter = tau.copy()
+    shorter[2:] -= DT
+    v0, v1 = (a[-1 - w] - a[-2 - w]) / DT, (b[w + 1] - b[w]) / DT
+    try:
+        blend = lspb(jb.blend.knots, shorter, v0, v1, _choose_blends(np.diff(shorter), 0.25), DT)
+        assert _limit_problem(blend, limits, DT) is not None, 'one sample shorter also fits'
+    except BlendError:
+        pass  # one sample shorter cannot even be built
