@@ -26,6 +26,10 @@ from skillblend_blend import gmr_tolerance, lspb, qp_transition
 from skillblend_blend.time_parameterization import Limits, trapezoid_move
 
 DEFAULT_BLEND_WINDOW = 20
+#: How far (x blend_window) a stop or start blend at a moving skill end may grow: stopping from
+#: |v| inside the LSPB's window takes about 4 |v| / a, e.g. 0.57 s (285 samples) from 0.6 rad/s
+#: at the default 4.2 rad/s^2.
+REST_BLEND_WINDOW_FACTOR = 32
 GRIPPER_EVENTS = ('open', 'close')
 
 
@@ -362,12 +366,14 @@ def _close(out, prev_cov, piece, nxt, gap, index, pieces, opts, limits, dt):
         try:
             head, windows = out, []
             if np.abs(v0).max() > 1e-6:
-                stop = lspb.junction_blend(out, out[-1:], dt, opts.blend_window, limits)
+                stop = lspb.junction_blend(out, out[-1:], dt, opts.blend_window, limits,
+                                           max_window_factor=REST_BLEND_WINDOW_FACTOR)
                 head = np.vstack([out[:stop.n_keep_before], stop.blend.q[1:]])
                 windows.append(stop.window)
             tail = nxt
             if np.abs(v1).max() > 1e-6:
-                go = lspb.junction_blend(nxt[:1], nxt, dt, opts.blend_window, limits)
+                go = lspb.junction_blend(nxt[:1], nxt, dt, opts.blend_window, limits,
+                                         max_window_factor=REST_BLEND_WINDOW_FACTOR)
                 tail = np.vstack([go.blend.q[:-1], nxt[go.n_skip_after:]])
                 windows.append(go.window)
             t_move, move = trapezoid_move(head[-1], tail[0], limits, dt)
