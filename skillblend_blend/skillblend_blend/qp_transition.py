@@ -5,16 +5,20 @@ Decision variables are the joint positions at N+1 samples spaced ``dt``; per joi
     minimise   sum_k (q[k+1] - 2 q[k] + q[k-1])^2            (squared acceleration * dt^4)
     subject to q[0] = q0,  q[1] - q[0] = v0 dt                (start position and velocity)
                q[N] = q1,  q[N] - q[N-1] = v1 dt              (end position and velocity)
-               lower <= q[k] <= upper                         (UR5e position bounds)
+               lower <= q[k] <= upper                         (UR5e position bounds, for the
+                                                              joints a move can bring near one)
                |q[k+1] - q[k]| <= vmax dt                     (velocity limit)
                |q[k+1] - 2 q[k] + q[k-1]| <= amax dt^2        (acceleration limit)
 
 The boundary velocities are the neighbours' sample-to-sample velocities, so the joined
 trajectory has no velocity jump in :mod:`skillblend_blend.metrics`' sense. Joints decouple,
-so the problem is one block-diagonal sparse QP (all joints at once, same N). N follows from
-:func:`~skillblend_blend.time_parameterization.min_transition_time` (time-optimal per-joint
-bound); when the QP is infeasible at that N (coupled timing, discretisation), N grows by
-``growth`` until it is feasible. Every constraint of the answer is checked afterwards.
+so the problem is one block-diagonal sparse QP (all joints at once, same N). The duration
+starts at :func:`~skillblend_blend.time_parameterization.min_transition_time` (time-optimal
+per-joint bound, under the shrunk limits the QP uses), in whole samples; when the QP is
+infeasible there (coupled timing, discretisation) it grows by ``growth`` until feasible, and is
+then bisected back to the shortest that fits. Every constraint of the answer is checked
+afterwards. Position bounds that a move cannot reach are left out of the QP (they doubled
+Clarabel's time); if the answer crosses one anyway, it is solved again with all of them.
 
 Solver: Clarabel by default (measured in bench/bench_blend.py: interior point, exact on
 these banded problems); OSQP is selectable (``solver='osqp'``, run with eps 1e-6 and
@@ -61,7 +65,8 @@ class Transition:
     attempts: int
 
 
-def build_problem(q0, v0, q1, v1, n_steps, dt, limits, objective='acceleration', exact_samples=True):
+def build_problem(q0, v0, q1, v1, n_steps, dt, limits, objective='acceleration', exact_samples=True,
+                  bounded=None):
     """Sparse QP matrices (P, q, G, h, A, b, lb, ub) for qpsolvers, variables joint-major.
 
     Parameters
@@ -79,6 +84,10 @@ def build_problem(q0, v0, q1, v1, n_steps, dt, limits, objective='acceleration',
         True: boundary velocities as the first/last sample differences (the knots are the
         output samples). False: as the second-order one-sided derivative
         (-3 q0 + 4 q1 - q2) / (2 dt), consistent with a spline clamped to v0, v1 through coarse knots.
+    bounded : array_like of bool, shape (dof,), optional
+        Joints whose position bounds enter the QP (as rows of G; lb and ub are then None).
+        None: every joint, as lb and ub. Bounds far from a move cannot be active, and each
+        bounded joint costs 2 (N+1) inequalities.
     """
     dof = len(q0)
     n = n_steps + 1
@@ -109,6 +118,16 @@ def build_problem(q0, v0, q1, v1, n_steps, dt, limits, objective='acceleration',
         blocks += [Ek, -Ek]
         eb = np.repeat(limits.acceleration * dt ** 2, 2)
         rhs += [eb, eb]
+    lb = ub = None
+    if bounded is None:
+        lb, ub = np.repeat(limits.lower, n), np.repeat(limits.upper, n)
+    elif np.any(bounded):
+        select = sp.kron(sp.diags(np.asarray(bounded, dtype=float), format='csc'), sp.identity(n, format='csc'),
+                         format='csc')
+        keep = np.repeat(np.asarray(bounded, dtype=bool), n)
+        select = select[keep]
+        blocks += [select, -select]
+        rhs += [np.repeat(limits.upper, n)[keep], -np.repeat(limits.lower, n)[keep]]
     G = sp.vstack(blocks, format='csc')
     h = np.concatenate(rhs)
     rows = np.zeros((4, n))
@@ -122,18 +141,30 @@ def build_problem(q0, v0, q1, v1, n_steps, dt, limits, objective='acceleration',
         rows[3, [n - 3, n - 2, n - 1]] = [0.5, -2.0, 1.5]
     A = sp.kron(eye, sp.csc_matrix(rows), format='csc')
     b = np.stack([q0, v0 * dt, q1, v1 * dt], axis=1).reshape(-1)
-    lb = np.repeat(limits.lower, n)
-    ub = np.repeat(limits.upper, n)
     return P, c, G, h, A, b, lb, ub
 
 
+def near_bounds(q0, v0, q1, v1, limits, pad=0.2):
+    """Joints whose position bounds a transition could reach, shape (dof,) bool.
+
+    A joint's excursion beyond its end positions is taken as its stopping distance from the
+    larger boundary speed, v^2 / (2 a), plus ``pad`` [rad]. This only decides which bounds enter
+    the QP: the answer is checked against every bound, and solved again with all of them if one
+    is crossed.
+    """
+    reach = np.maximum(np.abs(v0), np.abs(v1)) ** 2 / (2 * limits.acceleration) + pad
+    return (np.minimum(q0, q1) - reach < limits.lower) | (np.maximum(q0, q1) + reach > limits.upper)
+
+
 def solve_transition(q0, v0, q1, v1, limits, dt, knot_dt=0.02, solver='clarabel', objective='acceleration',
-                     margin=0.05, growth=1.04, max_attempts=12, min_steps=4, min_duration=0.0):
+                     margin=0.05, velocity_margin=0.01, growth=1.04, max_attempts=12, min_steps=4,
+                     min_duration=0.0):
     """Minimum-acceleration (or jerk) transition from (q0, v0) to (q1, v1) inside ``limits``.
 
-    The QP is solved on knots spaced ``knot_dt`` (a multiple of ``dt``; measured: 0.02 s keeps
-    a 1 s transition near 10 ms with Clarabel, 0.002 s takes over 100 ms) with the limits shrunk
-    by ``margin``; a cubic spline clamped to v0 and v1 resamples it at ``dt``, and every
+    The QP is solved on knots that divide the duration evenly, at most ``knot_dt`` apart
+    (measured: 0.02 s keeps a 1 s transition under 10 ms with Clarabel, 0.002 s takes over
+    100 ms), with the accelerations shrunk by ``margin`` and the velocities by
+    ``velocity_margin``; a cubic spline clamped to v0 and v1 resamples it at ``dt``, and every
     constraint is then checked on the ``dt`` samples against the full limits.
 
     Parameters
@@ -146,7 +177,9 @@ def solve_transition(q0, v0, q1, v1, limits, dt, knot_dt=0.02, solver='clarabel'
     dt : float
         Output sample period [s].
     knot_dt : float
-        QP knot spacing [s]; rounded to a whole multiple of ``dt``.
+        Largest QP knot spacing [s] (ratio to ``dt`` rounded to a whole number).
+    margin, velocity_margin : float
+        Fractions the acceleration and velocity limits are shrunk by inside the QP.
     solver : str
         qpsolvers solver name: 'clarabel' (default) or 'osqp'.
     objective : str
@@ -174,39 +207,95 @@ def solve_transition(q0, v0, q1, v1, limits, dt, knot_dt=0.02, solver='clarabel'
             raise TransitionError(f'transition {name} {np.round(x, 4).tolist()} is outside the joint limits')
     if objective not in ('acceleration', 'jerk'):
         raise TransitionError(f"objective must be 'acceleration' or 'jerk', not {objective!r}")
+    ratio, inner, m_samples = _setup(q0, v0, q1, v1, limits, dt, knot_dt, margin, velocity_margin, min_steps,
+                                     min_duration)
+    bounded = near_bounds(q0, v0, q1, v1, inner)
+    total = 0.0
+    attempts = 0
+    last = 'not attempted'
+
+    def attempt(m):
+        nonlocal total, attempts, last, bounded
+        attempts += 1
+        n_steps, h = _knots(m, ratio, min_steps, dt)
+        exact = n_steps == m
+        x, elapsed = _solve(build_problem(q0, v0, q1, v1, n_steps, h, inner, objective, exact, bounded), solver)
+        total += elapsed
+        if x is None:
+            last = f'{solver} found no solution (infeasible at {n_steps} knots)'
+            return None
+        knots = x.reshape(len(q0), n_steps + 1).T
+        t = np.arange(m + 1) * dt
+        if exact:
+            q = knots
+        else:
+            spline = CubicSpline(np.arange(n_steps + 1) * h, knots, bc_type=((1, v0), (1, v1)))
+            q = spline(t)
+            q[0], q[-1] = q0, q1
+        crossed = ((q < limits.lower - CHECK_TOLERANCE) | (q > limits.upper + CHECK_TOLERANCE)).any(axis=0)
+        if np.any(crossed & ~bounded):
+            bounded = np.ones(len(q0), dtype=bool)  # a bound left out was crossed: with all of them
+            attempts -= 1
+            return attempt(m)
+        # The spline between bounded knots may pass a bound by rounding (< CHECK_TOLERANCE): clip
+        # that, so the samples are inside the bounds as the driver checks them.
+        q = np.clip(q, limits.lower, limits.upper)
+        violation = constraint_violation(q, q0, v0, q1, v1, dt, limits)
+        if violation is not None:
+            last = violation
+            return None
+        return t, q
+
+    failed = None  # the longest duration [samples] known to fail
+    for _ in range(max_attempts):
+        found = attempt(m_samples)
+        if found is not None:
+            if failed is not None:
+                # Growth overshoots by up to ``growth``: bisect back toward the shortest that fits.
+                lo, hi = failed, m_samples
+                while hi - lo > max(1, ratio // 2):
+                    mid = (lo + hi) // 2
+                    shorter = attempt(mid)
+                    lo, hi, found = (lo, mid, shorter) if shorter is not None else (mid, hi, found)
+            return Transition(found[0], found[1], total, attempts)
+        failed = m_samples
+        m_samples = int(np.ceil(m_samples * growth))
+    raise TransitionError(f'no feasible QP transition after {max_attempts} attempts: {last}')
+
+
+def _setup(q0, v0, q1, v1, limits, dt, knot_dt, margin, velocity_margin, min_steps, min_duration):
+    """(knot ratio, shrunk limits, first duration [samples]) of a transition."""
+    ratio = max(int(round(knot_dt / dt)), 1)
+    # The spline through the knots overshoots the knots' accelerations more than their
+    # velocities (its acceleration is linear between knots), hence the larger acceleration margin.
+    inner = dataclasses.replace(limits, velocity=limits.velocity * (1 - velocity_margin),
+                                acceleration=limits.acceleration * (1 - margin))
     try:
         T = min_transition_time(q0, v0, q1, v1, limits)
     except ValueError as exc:
         raise TransitionError(str(exc)) from exc
-    ratio = max(int(round(knot_dt / dt)), 1)
-    h = ratio * dt
-    inner = dataclasses.replace(limits, velocity=limits.velocity * (1 - margin),
-                                acceleration=limits.acceleration * (1 - margin))
-    # Start a little above the continuous bound: the discrete problem is infeasible at it.
-    n_steps = max(int(np.ceil(T / (1 - margin) / h)), min_steps, int(np.ceil(min_duration / h - 1e-9)))
-    total = 0.0
-    last = 'not attempted'
-    for attempt in range(1, max_attempts + 1):
-        problem = build_problem(q0, v0, q1, v1, n_steps, h, inner, objective, exact_samples=ratio == 1)
-        x, elapsed = _solve(problem, solver)
-        total += elapsed
-        if x is not None:
-            knots = x.reshape(len(q0), n_steps + 1).T
-            t = np.arange(n_steps * ratio + 1) * dt
-            if ratio > 1:
-                spline = CubicSpline(np.arange(n_steps + 1) * h, knots, bc_type=((1, v0), (1, v1)))
-                q = spline(t)
-                q[0], q[-1] = q0, q1
-            else:
-                q = knots
-            violation = constraint_violation(q, q0, v0, q1, v1, dt, limits)
-            if violation is None:
-                return Transition(t, q, total, attempt)
-            last = violation
-        else:
-            last = f'{solver} found no solution (infeasible at {n_steps} knots)'
-        n_steps = int(np.ceil(n_steps * growth))
-    raise TransitionError(f'no feasible QP transition after {max_attempts} attempts: {last}')
+    try:  # time-optimal under the shrunk limits, unless a boundary velocity is above them
+        T = max(T, min_transition_time(q0, v0, q1, v1, inner))
+    except ValueError:
+        pass
+    # Start just above the continuous bound: the discrete problem is infeasible at it.
+    return ratio, inner, max(int(np.ceil(T * 1.01 / dt)), min_steps * ratio, int(np.ceil(min_duration / dt - 1e-9)))
+
+
+def _knots(m, ratio, min_steps, dt):
+    """(N, spacing [s]) for a duration of ``m`` samples: the knots divide it evenly, at most
+    ``ratio`` samples apart, so a transition is never rounded up to whole knot spacings."""
+    n_steps = max(int(np.ceil(m / ratio)), min_steps)
+    return n_steps, m * dt / n_steps
+
+
+def first_problem(q0, v0, q1, v1, limits, dt, knot_dt=0.02, margin=0.05, velocity_margin=0.01, min_steps=4):
+    """The QP (build_problem's tuple) that :func:`solve_transition` solves first, for benchmarks."""
+    q0, v0, q1, v1 = (np.asarray(x, dtype=float) for x in (q0, v0, q1, v1))
+    ratio, inner, m = _setup(q0, v0, q1, v1, limits, dt, knot_dt, margin, velocity_margin, min_steps, 0.0)
+    n_steps, h = _knots(m, ratio, min_steps, dt)
+    return build_problem(q0, v0, q1, v1, n_steps, h, inner, 'acceleration', n_steps == m,
+                         near_bounds(q0, v0, q1, v1, inner))
 
 
 def _solve(problem, solver):

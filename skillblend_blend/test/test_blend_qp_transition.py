@@ -29,8 +29,9 @@ def test_home_to_up_b_start_with_moving_end(solver):
     v1 = np.array([0.05, -0.02, 0.0, 0.03, 0.0, -0.04])
     tr = solve_transition(ur5e.HOME, np.zeros(6), UP_B_START, v1, limits, DT, solver=solver)
     check(tr, ur5e.HOME, np.zeros(6), UP_B_START, v1, limits)
-    # near time-optimal: within 15 % of the per-joint double-integrator bound
-    assert tr.t[-1] <= 1.15 * min_transition_time(ur5e.HOME, np.zeros(6), UP_B_START, v1, limits)
+    # near time-optimal: within 6 % of the per-joint double-integrator bound (the QP's limits are
+    # 5 % below it in acceleration, 1 % in velocity)
+    assert tr.t[-1] <= 1.06 * min_transition_time(ur5e.HOME, np.zeros(6), UP_B_START, v1, limits)
 
 
 def test_exact_knots_and_jerk_objective():
@@ -45,13 +46,55 @@ def test_exact_knots_and_jerk_objective():
 def test_position_bound_is_respected_when_velocity_points_out():
     # Start next to the elbow's upper bound, moving toward it: the QP must turn back in time.
     limits = Limits.ur5e()
-    q0 = ur5e.HOME.copy()
-    q0[2] = np.pi - 0.02
     v0 = np.zeros(6)
     v0[2] = 0.5
+    q0 = ur5e.HOME.copy()
+    q0[2] = np.pi - 1.3 * v0[2] ** 2 / (2 * limits.acceleration[2])  # 1.3 x the stopping distance
     tr = solve_transition(q0, v0, ur5e.HOME, np.zeros(6), limits, DT)
     check(tr, q0, v0, ur5e.HOME, np.zeros(6), limits)
     assert tr.q[:, 2].max() <= np.pi
+
+
+def test_a_bound_left_out_and_crossed_is_solved_again_with_it():
+    # Elbow moving at 0.5 rad/s toward its upper bound, to rest 0.02 rad below it, while wrist 3
+    # needs 1.7 s: the minimum-acceleration answer without the elbow's bound overshoots past pi.
+    import skillblend_blend.qp_transition as qp
+    limits = Limits.ur5e()
+    v0 = np.zeros(6)
+    v0[2] = 0.5
+    q0, q1 = ur5e.HOME.copy(), ur5e.HOME.copy()
+    q0[2], q1[2], q1[5] = np.pi - 0.1, np.pi - 0.02, q1[5] + 2.0
+    assert qp.near_bounds(q0, v0, q1, np.zeros(6), limits)[2]
+    tr = solve_transition(q0, v0, q1, np.zeros(6), limits, DT)
+    solves, original = [], (qp.near_bounds, qp._solve)
+    qp.near_bounds = lambda *args, **kw: np.zeros(6, dtype=bool)
+    qp._solve = lambda problem, solver: (solves.append(problem[6] is None and problem[2].shape[0]),
+                                         original[1](problem, solver))[1]
+    try:
+        again = solve_transition(q0, v0, q1, np.zeros(6), limits, DT)
+    finally:
+        qp.near_bounds, qp._solve = original
+    check(again, q0, v0, q1, np.zeros(6), limits)
+    assert np.allclose(again.q, tr.q, atol=1e-6)
+    # the first QP had no position rows; a later one had every bound
+    assert len(set(solves)) == 2 and solves[0] == min(solves)
+
+
+def test_bounds_far_from_the_move_change_nothing():
+    # Home -> Up_B start stays far from every bound: leaving the bounds out of the QP gives the
+    # same optimum as the QP with all of them (solved here through qpsolvers directly).
+    import qpsolvers
+    from skillblend_blend.qp_transition import build_problem, near_bounds
+    limits = Limits.ur5e()
+    v1 = np.array([0.05, -0.02, 0.0, 0.03, 0.0, -0.04])
+    assert not near_bounds(ur5e.HOME, np.zeros(6), UP_B_START, v1, limits).any()
+    xs = []
+    for bounded in (None, np.zeros(6, dtype=bool)):
+        P, c, G, h, A, b, lb, ub = build_problem(ur5e.HOME, np.zeros(6), UP_B_START, v1, 60, 0.02, limits,
+                                                 exact_samples=False, bounded=bounded)
+        assert (lb is None) == (bounded is not None)
+        xs.append(qpsolvers.solve_qp(P, c, G, h, A, b, lb, ub, solver='clarabel', verbose=False))
+    assert xs[0] is not None and np.allclose(xs[0], xs[1], atol=1e-6)
 
 
 def test_infeasible_and_bad_input_raise():
