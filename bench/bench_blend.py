@@ -9,6 +9,8 @@
    is timed too. Target <= 0.5 s.
 3. Time parameterisation: our TOPP forward/backward pass vs toppra (TOPPRA, same path, same
    limits): duration ratio and wall time.
+4. The reference sequence's peak |qdd| and duration per acceleration_scale, blended vs plain
+   concatenation at the same scale (the default 0.3 meets the issue's 70 % target; 0.5 does not).
 Usage: tools/env.sh python bench/bench_blend.py
 """
 import os
@@ -25,7 +27,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / 'test'))
 import ros_testing  # noqa: E402  (environment defaults and NodeProcess)
 
-from skillblend_blend.qp_transition import build_problem, constraint_violation, solve_transition  # noqa: E402
+from skillblend_blend.qp_transition import constraint_violation, first_problem, solve_transition  # noqa: E402
 from skillblend_blend.time_parameterization import Limits, min_transition_time, topp_retime  # noqa: E402
 from skillblend_driver import ur5e  # noqa: E402
 
@@ -64,8 +66,9 @@ def compare_solvers(problem, h):
     for label, kw in (('cvxpy', {}), ('cvxpy+clar', {'solver': 'CLARABEL'})):
         def run_cvxpy(kw=kw, label=label):
             xv = cp.Variable(nvar)
+            box = [] if lb is None else [xv >= lb, xv <= ub]
             prob = cp.Problem(cp.Minimize(0.5 * cp.quad_form(xv, cp.psd_wrap(P)) + c @ xv),
-                              [G @ xv <= hv, A @ xv == b, xv >= lb, xv <= ub])
+                              [G @ xv <= hv, A @ xv == b] + box)
             prob.solve(**kw)
             names[label] = prob.solver_stats.solver_name
             return xv.value
@@ -85,10 +88,9 @@ def bench_qp():
     q0, v0, q1 = ur5e.HOME, np.zeros(6), UP_B_START
     v1 = np.array([0.05, -0.02, 0.0, 0.03, 0.0, -0.04])
     T = min_transition_time(q0, v0, q1, v1, limits)
-    inner = Limits(limits.lower, limits.upper, limits.velocity * 0.95, limits.acceleration * 0.95)
-    for h, exact in ((0.02, False), (DT, True)):
-        n_steps = int(np.ceil(T / 0.95 / h)) + 1
-        compare_solvers(build_problem(q0, v0, q1, v1, n_steps, h, inner, exact_samples=exact), h)
+    # the first QP solve_transition makes, with its knots at most 20 ms apart, and at every sample
+    for h in (0.02, DT):
+        compare_solvers(first_problem(q0, v0, q1, v1, limits, DT, knot_dt=h), h)
     # the full call as the service makes it (knots, spline, checks)
     best, med, tr = best_of(lambda: solve_transition(q0, v0, q1, v1, limits, DT), 5)
     print(f'solve_transition (service settings): best {best * 1e3:.1f} ms, median {med * 1e3:.1f} ms, '
@@ -197,11 +199,43 @@ def bench_service():
         best, med, _ = best_of(lambda: sequence(skills, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT), 5)
         print(f'gmr: 6 generate calls from this process {t_gen:.3f} s; sequencer core best {best:.3f} s, '
               f'median {med:.3f} s')
+        sweep_scales(lambda s, m: call(gen, GenerateSkill.Request(skill=s, method=m, dt=DT)))
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
         print(f'lfd exit {lfd.stop()}, blend exit {blend.stop()}')
         print_split(blend)
+
+
+def sweep_scales(generate):
+    """Reference sequence (home, Up_B, Down_B, Up_B, Down_B, home) per acceleration_scale.
+
+    Reference: the plain concatenation at the same scale (same run, same skills). Time-optimal
+    transfers put the blended peak at the acceleration limit in use, so the peak ratio follows
+    the scale; the issue's targets are ratio <= 0.3 and duration no longer.
+    """
+    from skillblend_blend.metrics import compute_metrics
+    from skillblend_blend.sequencer import SequenceOptions, SkillTrajectory, sequence
+    from skillblend_driver.conversions import joint_trajectory_to_arrays
+
+    print('\n--- 4. Peak |qdd| and duration vs acceleration_scale (reference: plain concatenation, same scale)')
+    skills = {}
+    for s in ('Up_B', 'Down_B'):
+        for m in ('dmp', 'gmr'):
+            g = generate(s, m)
+            t, q, _, _ = joint_trajectory_to_arrays(g.trajectory)
+            cov = np.asarray(g.covariance).reshape(len(q), 6, 6) if len(g.covariance) else None
+            skills[s, m] = SkillTrajectory(t, q, cov, s, m)
+    print(f'{"scale":>6s} {"plan":5s} {"peak blended":>12s} {"peak plain":>10s} {"ratio":>6s} '
+          f'{"T blended":>9s} {"T plain":>8s} {"dT":>7s}')
+    for scale in (0.2, 0.3, 0.4, 0.5, 0.7):
+        for m in ('dmp', 'gmr'):
+            steps = [skills[s, m] for s in ('Up_B', 'Down_B', 'Up_B', 'Down_B')]
+            r = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(acceleration_scale=scale), DT)
+            b, p = compute_metrics(r.t, r.q), compute_metrics(r.plain_t, r.plain_q)
+            pb, pp = max(b.peak_acceleration), max(p.peak_acceleration)
+            print(f'{scale:6.2f} {m:5s} {pb:12.2f} {pp:10.2f} {pb / pp:6.3f} {b.duration:9.3f} {p.duration:8.3f} '
+                  f'{b.duration - p.duration:+7.3f}')
 
 
 def print_split(blend):
