@@ -7,7 +7,7 @@ blend:
     defaults:
       blend_window: 20           # samples replaced each side of a junction [1] (BlendOptions 0 = this)
       velocity_scale: 0.5        # fraction of the UR5e joint velocity limits [1]
-      acceleration_scale: 0.5    # fraction of the UR5e joint acceleration limits [1]
+      acceleration_scale: 0.3    # fraction of the UR5e joint acceleration limits [1] (transfers peak here)
     lspb:
       max_gap: 0.15              # largest joint gap bridged by an LSPB; larger gaps get a QP transition [rad]
     gmr:

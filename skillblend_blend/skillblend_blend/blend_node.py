@@ -15,6 +15,7 @@ from rclpy.node import Node
 
 from skillblend_blend.metrics import compute_metrics
 from skillblend_blend.sequencer import SequenceError, SequenceOptions, SkillTrajectory, sequence
+from skillblend_blend.time_parameterization import DEFAULT_ACCELERATION_SCALE, DEFAULT_VELOCITY_SCALE
 from skillblend_driver.conversions import arrays_to_joint_trajectory, joint_trajectory_to_arrays
 from skillblend_driver.node_main import spin_node
 from skillblend_msgs.action import ExecuteTrajectory
@@ -43,8 +44,9 @@ class BlendNode(Node):
                              f'{self.dt} and {self.trajectory_dt}')
         self.defaults = {
             'blend_window': declare('defaults.blend_window', 20, 'samples replaced each side of a junction [1]'),
-            'velocity_scale': declare('defaults.velocity_scale', 0.5, 'fraction of the UR5e velocity limits [1]'),
-            'acceleration_scale': declare('defaults.acceleration_scale', 0.5,
+            'velocity_scale': declare('defaults.velocity_scale', DEFAULT_VELOCITY_SCALE,
+                                      'fraction of the UR5e velocity limits [1]'),
+            'acceleration_scale': declare('defaults.acceleration_scale', DEFAULT_ACCELERATION_SCALE,
                                           'fraction of the UR5e acceleration limits [1]'),
         }
         self.extra = {

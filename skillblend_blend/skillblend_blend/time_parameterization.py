@@ -18,8 +18,13 @@ from scipy.interpolate import CubicSpline
 
 from skillblend_driver import ur5e
 
+#: Default planning scales (BlendOptions 0 = these). Transfers are time-optimal, so a plan's peak
+#: acceleration is the acceleration limit in use: 0.3 x 800 deg/s^2 = 4.2 rad/s^2 (three times
+#: UR's own movej default of 1.4 rad/s^2; the bringup's moves use 0.3 too). At 0.5 the transfers
+#: peaked at 7 rad/s^2, only 62 % below the 18 rad/s^2 step of plain DMP concatenation on the
+#: reference sequence; bench/bench_blend.py prints that ratio and the durations per scale.
 DEFAULT_VELOCITY_SCALE = 0.5
-DEFAULT_ACCELERATION_SCALE = 0.5
+DEFAULT_ACCELERATION_SCALE = 0.3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,7 +48,7 @@ class Limits:
 
     @classmethod
     def ur5e(cls, velocity_scale=0.0, acceleration_scale=0.0):
-        """UR5e limits times the scales; 0 means the default (0.5). Scales must be in (0, 1].
+        """UR5e limits times the scales; 0 means the default (DEFAULT_*_SCALE). Scales must be in (0, 1].
 
         Raises
         ------

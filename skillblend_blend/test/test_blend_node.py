@@ -29,7 +29,7 @@ def write_demos(data):
 
 def test_sequence_through_real_lfd(tmp_path, launch_node, ros_node):
     from skillblend_msgs.msg import BlendOptions, SkillStep
-    from skillblend_msgs.srv import LearnSkill, SequenceSkills
+    from skillblend_msgs.srv import GenerateSkill, LearnSkill, SequenceSkills
     data = tmp_path / 'data'
     write_demos(data)
     launch_node('skillblend_lfd', 'lfd', {'skill_dir': str(tmp_path / 'skills'), 'data_dir': str(data)})
@@ -59,7 +59,17 @@ def test_sequence_through_real_lfd(tmp_path, launch_node, ros_node):
     assert np.linalg.norm(np.diff(v, axis=0), axis=1).max() <= 1.15 * res.metrics.max_velocity_jump
     # these demos start and end at rest, so both may peak at one sample at the acceleration limit
     assert res.metrics.max_velocity_jump <= res.unblended_metrics.max_velocity_jump
-    limits_a = ur5e.ACCELERATION_LIMITS * 0.5
+    # The joins stay inside the default planning limit (acceleration_scale 0.3); the skills keep
+    # their own accelerations (this GMR ends moving, with a steeper bend than the limit), so the
+    # bound is the larger of the two, each skill's peak taken from the lfd node here.
+    gen = ros_node.create_client(GenerateSkill, '/lfd/generate_skill')
+    skill_peak = np.zeros(6)
+    for step in steps:
+        g = call_service(ros_node, gen, GenerateSkill.Request(skill=step.skill, method=step.method, dt=DT), 60)
+        assert g.success, g.message
+        _, gq, _, _ = joint_trajectory_to_arrays(g.trajectory)
+        skill_peak = np.maximum(skill_peak, np.abs(np.diff(gq, 2, axis=0)).max(axis=0) / DT ** 2)
+    limits_a = np.maximum(ur5e.ACCELERATION_LIMITS * 0.3, skill_peak)
     assert np.all(np.abs(qdd) <= limits_a * 1.01)
     assert np.all(np.abs(np.diff(v, axis=0) / DT) <= limits_a * 1.15)  # interpolation between 10 ms points
 

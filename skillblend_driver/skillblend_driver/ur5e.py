@@ -35,7 +35,7 @@ VELOCITY_LIMITS = np.full(DOF, np.pi)
 
 #: Joint acceleration limits [rad/s^2]. Neither UR's specification nor ur_description gives
 #: per-joint acceleration limits; 800 deg/s^2 is skillblend's own ceiling, and
-#: BlendOptions' acceleration_scale (default 0.5) lowers it further for planning.
+#: BlendOptions' acceleration_scale (default 0.3) lowers it further for planning.
 ACCELERATION_LIMITS = np.full(DOF, np.deg2rad(800.0))
 
 #: Nominal DH parameters [m] (a, d, alpha) of the UR5e.
