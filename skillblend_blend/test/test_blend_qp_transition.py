@@ -84,6 +84,7 @@ def test_bounds_far_from_the_move_change_nothing():
     # Home -> Up_B start stays far from every bound: leaving the bounds out of the QP gives the
     # same optimum as the QP with all of them (solved here through qpsolvers directly).
     import qpsolvers
+
     from skillblend_blend.qp_transition import build_problem, near_bounds
     limits = Limits.ur5e()
     v1 = np.array([0.05, -0.02, 0.0, 0.03, 0.0, -0.04])
