@@ -141,3 +141,30 @@ def test_execute_on_the_sim_driver_with_a_gripper_event(tmp_path, launch_node, r
     assert np.abs(q[-1] - start).max() < 0.02
     assert wait_for(lambda: False, ros_node, 0.2) is False
     assert np.abs(np.array(latest['q'].position) - start).max() < 0.02
+    # The returned plan (points every trajectory_dt = 10 ms, with velocities and accelerations)
+    # sent to the driver as a client would: the driver interpolates it and streams it at 2 ms.
+    from rclpy.action import ActionClient
+
+    from skillblend_msgs.action import ExecuteTrajectory
+    client = ActionClient(ros_node, ExecuteTrajectory, '/driver/execute_trajectory')
+    assert client.wait_for_server(timeout_sec=30.0)
+    goal = client.send_goal_async(ExecuteTrajectory.Goal(trajectory=res.trajectory))
+    assert wait_for(goal.done, ros_node, 10.0) and goal.result().accepted
+    done = goal.result().get_result_async()
+    assert wait_for(done.done, ros_node, 120.0)
+    result = done.result().result
+    assert result.success, result.message
+    te, qe, _, _ = joint_trajectory_to_arrays(result.executed)
+    ts, qs = streamed_trajectory(res.trajectory, DT)
+    assert te[-1] - te[0] == pytest.approx(ts[-1] - ts[0], abs=0.05)
+    # the measured joints follow the plan as the driver interpolates it, to the servo lag
+    deviation = np.abs(np.stack([np.interp(te - te[0] + ts[0], ts, qs[:, j]) for j in range(6)], axis=1) - qe)
+    print(f'10 ms points executed: tracking {result.max_tracking_error:.4f} rad, deviation from the '
+          f'streamed plan {deviation.max():.4f} rad over {te[-1] - te[0]:.2f} s')
+    assert result.max_tracking_error < 0.02 and deviation.max() < 0.02
+    assert np.abs(qe[-1] - start).max() < 0.02
+    # smooth between the points: no velocity steps at the 10 ms point spacing (holding each point
+    # for 10 ms would step the velocity by up to 1 rad/s there)
+    ve = np.diff(qe, axis=0) / np.diff(te)[:, None]
+    print(f'largest executed velocity step {np.abs(np.diff(ve, axis=0)).max():.4f} rad/s')
+    assert np.abs(np.diff(ve, axis=0)).max() < 0.05
