@@ -194,7 +194,7 @@ class Study:
             learned[(name, method)] = res.reproduction_rmse
             unit = 'm' if space == 'cartesian' else 'rad'
             self.progress.say(f'learned {name} by {method} in {space} space: reproduction RMSE '
-                              f'{res.reproduction_rmse:.4f} {unit} ({res.info.n_demos} demos, '
+                              f'{res.reproduction_rmse:.4f} {unit} ({len(bags[source])} demos, '
                               f'{res.info.duration:.2f} s)')
         return learned
 
