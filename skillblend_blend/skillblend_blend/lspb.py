@@ -26,6 +26,8 @@ import dataclasses
 
 import numpy as np
 
+from skillblend_blend.time_parameterization import shortest_fit
+
 
 class BlendError(ValueError):
     """The blend cannot be built inside the limits with the given windows."""
@@ -258,37 +260,27 @@ def _junction_blend(before, after, dt, window, limits, gap_time, end_fraction, g
     knots = np.array(knots)
     g = max(float(np.max(np.abs(gap) / limits.velocity)), 2 * dt, gap_time) if has_gap else 0.0
 
+    last_error = ''
+
     def attempt(g_steps):
-        """The blend with a gap segment of ``g_steps`` samples, or the reason it fails."""
+        """The blend with a gap segment of ``g_steps`` samples, or None (reason in last_error)."""
+        nonlocal last_error
         seg = np.array([{'a': wa, 'gap': g_steps, 'b': wb}[kind] * dt for kind in seg_kinds])
         tau = np.concatenate([[0.0], np.cumsum(seg)])
         try:
             blend = lspb(knots, tau, v0, v1, _choose_blends(seg, end_fraction), dt)
         except BlendError as exc:
-            return None, str(exc)
-        problem = _limit_problem(blend, limits, dt)
-        return (blend, '') if problem is None else (None, problem)
+            last_error = str(exc)
+            return None
+        last_error = _limit_problem(blend, limits, dt)
+        return blend if last_error is None else None
 
-    last_error = ''
-    failed_steps = None  # the longest gap segment known to fail
-    for _ in range(max_attempts):
-        g_steps = int(np.ceil(g / dt - 1e-9)) if has_gap else 0
-        blend, last_error = attempt(g_steps)
-        if blend is not None:
-            if failed_steps is not None:
-                # Growth overshoots by up to ``growth``; bisect back toward the shortest gap
-                # segment that still fits, so a time-parameterised blend is as short as it can be.
-                lo, hi = failed_steps, g_steps
-                while hi - lo > 1:
-                    mid = (lo + hi) // 2
-                    shorter, _ = attempt(mid)
-                    lo, hi, blend = (lo, mid, shorter) if shorter is not None else (mid, hi, blend)
-            return JunctionBlend(blend, len(before) - wa, wb, window, float(np.abs(gap).max()))
-        if not has_gap:
-            break
-        failed_steps = g_steps
-        g = max(g, dt) * growth
-    raise BlendError(f'no LSPB inside the limits ({last_error})')
+    # Time-parameterised: the shortest gap segment that fits (without a gap, one try).
+    blend = shortest_fit(attempt, int(np.ceil(g / dt - 1e-9)) if has_gap else 0, growth,
+                         max_attempts if has_gap else 1)
+    if blend is None:
+        raise BlendError(f'no LSPB inside the limits ({last_error})')
+    return JunctionBlend(blend, len(before) - wa, wb, window, float(np.abs(gap).max()))
 
 
 def _choose_blends(seg, end_fraction):

@@ -31,7 +31,7 @@ import qpsolvers
 import scipy.sparse as sp
 from scipy.interpolate import CubicSpline
 
-from skillblend_blend.time_parameterization import min_transition_time
+from skillblend_blend.time_parameterization import min_transition_time, shortest_fit
 
 #: Post-solve check tolerances: positions [rad], boundary velocities [rad/s], and the
 #: velocity/acceleration limits (relative: 1e-3 = 0.1 % of the limit).
@@ -246,21 +246,11 @@ def solve_transition(q0, v0, q1, v1, limits, dt, knot_dt=0.02, solver='clarabel'
             return None
         return t, q
 
-    failed = None  # the longest duration [samples] known to fail
-    for _ in range(max_attempts):
-        found = attempt(m_samples)
-        if found is not None:
-            if failed is not None:
-                # Growth overshoots by up to ``growth``: bisect back toward the shortest that fits.
-                lo, hi = failed, m_samples
-                while hi - lo > max(1, ratio // 2):
-                    mid = (lo + hi) // 2
-                    shorter = attempt(mid)
-                    lo, hi, found = (lo, mid, shorter) if shorter is not None else (mid, hi, found)
-            return Transition(found[0], found[1], total, attempts)
-        failed = m_samples
-        m_samples = int(np.ceil(m_samples * growth))
-    raise TransitionError(f'no feasible QP transition after {max_attempts} attempts: {last}')
+    # Growth, then bisection to half a knot spacing: the shortest duration that fits.
+    found = shortest_fit(attempt, m_samples, growth, max_attempts, max(1, ratio // 2))
+    if found is None:
+        raise TransitionError(f'no feasible QP transition after {max_attempts} attempts: {last}')
+    return Transition(found[0], found[1], total, attempts)
 
 
 def _setup(q0, v0, q1, v1, limits, dt, knot_dt, margin, velocity_margin, min_steps, min_duration):

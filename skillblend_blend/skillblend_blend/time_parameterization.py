@@ -5,6 +5,8 @@ Skills keep their own timing; what is retimed here are the transfers and blends 
 - :class:`Limits`: the UR5e limits times the user's scales (BlendOptions).
 - :func:`min_time_1d` / :func:`min_transition_time`: time-optimal double-integrator bound
   from (q0, v0) to (q1, v1) per joint; the QP transition and LSPB gap segments start from it.
+- :func:`shortest_fit`: grow-then-bisect search for the shortest duration a construction
+  (LSPB gap segment, QP transition) fits in.
 - :func:`trapezoid_move`: synchronised rest-to-rest straight-line move (trapezoidal path
   speed), the plain-concatenation baseline and the fallback transfer.
 - :func:`topp_retime`: TOPP-style forward/backward pass over a geometric path (x = sdot^2
@@ -112,6 +114,45 @@ def min_transition_time(q0, v0, q1, v1, limits):
         raise ValueError('a boundary velocity exceeds the velocity limit in use')
     return max(min_time_1d(q1[j] - q0[j], v0[j], v1[j], limits.velocity[j], limits.acceleration[j])
                for j in range(len(q0)))
+
+
+def shortest_fit(attempt, first, growth, max_attempts, resolution=1):
+    """Shortest duration that ``attempt`` accepts: grow from ``first``, then bisect back.
+
+    The duration grows by ``growth`` (at least one sample) until ``attempt(n)`` returns a result;
+    growth overshoots by up to that factor, so the span from the last failure is then bisected
+    down to ``resolution`` samples.
+
+    Parameters
+    ----------
+    attempt : callable
+        n [samples] -> a result, or None when n does not fit.
+    first : int
+        First duration tried [samples].
+    growth : float
+        > 1.
+    max_attempts : int
+        Durations tried while growing (bisection comes on top).
+    resolution : int
+        Bisection stops when the failing and fitting durations are this close [samples].
+
+    Returns
+    -------
+    result
+        ``attempt``'s result for the shortest fitting duration found, or None if none fitted.
+    """
+    n, failed = int(first), None
+    for _ in range(max_attempts):
+        found = attempt(n)
+        if found is not None:
+            lo, hi = (failed, n) if failed is not None else (n, n)
+            while hi - lo > resolution:
+                mid = (lo + hi) // 2
+                shorter = attempt(mid)
+                lo, hi, found = (lo, mid, shorter) if shorter is not None else (mid, hi, found)
+            return found
+        failed, n = n, max(int(np.ceil(n * growth)), n + 1)
+    return None
 
 
 def trapezoid_move(q0, q1, limits, dt):
