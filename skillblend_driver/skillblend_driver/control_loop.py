@@ -210,28 +210,23 @@ class ControlLoop:
 
     def stop(self, reason='stopped by /driver/stop', timeout=2.0):
         """Stop any motion now: abort the trajectory, drop the twist, backend.stop()."""
-        def do_stop(backend):
-            self._abort_job('aborted', reason)
-            with self._lock:
-                self._twist = None
-                self._watchdog.disarm()
-            backend.stop()
-            self._servo_reference = None
-        return self.call(do_stop, timeout)
+        return self.call(lambda backend: self._halt(reason, backend.stop), timeout)
 
     def reset_sim(self, reason='the simulated cell was reset', timeout=2.0):
         """Sim only: abort any motion and put the cell back in its initial state (backend.reset)."""
         if not hasattr(self.backend, 'reset'):
             raise RuntimeError('this backend cannot be reset (only the simulation can)')
+        # the arm is at HOME after the reset, not at the last setpoint: _halt drops the reference
+        return self.call(lambda backend: self._halt(reason, backend.reset), timeout)
 
-        def do_reset(backend):
-            self._abort_job('aborted', reason)
-            with self._lock:
-                self._twist = None
-                self._watchdog.disarm()
-            backend.reset()
-            self._servo_reference = None  # the arm is at HOME now, not at the last setpoint
-        return self.call(do_reset, timeout)
+    def _halt(self, reason, backend_action):
+        """On the control thread: abort the trajectory, drop the twist, run ``backend_action``."""
+        self._abort_job('aborted', reason)
+        with self._lock:
+            self._twist = None
+            self._watchdog.disarm()
+        backend_action()
+        self._servo_reference = None
 
     def set_gripper(self, position):
         """Move the gripper; runs in the caller's thread.
