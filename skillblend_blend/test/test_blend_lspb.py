@@ -85,7 +85,6 @@ def test_rest_point_to_skill():
     assert np.allclose(velocity_at(jb.blend, [0.0])[0], 0.0)
 
 
-
 def test_time_parameterised_gap_segment_is_the_shortest_that_fits():
     # A gap whose segment must be longer than its velocity bound (acceleration-limited): the gap
     # segment found (growth, then bisection) fits, and one sample shorter exceeds a limit.

@@ -55,7 +55,7 @@ def test_position_bound_is_respected_when_velocity_points_out():
     assert tr.q[:, 2].max() <= np.pi
 
 
-def test_a_bound_left_out_and_crossed_is_solved_again_with_it():
+def test_a_bound_left_out_and_crossed_is_solved_again_with_it(monkeypatch):
     # Elbow moving at 0.5 rad/s toward its upper bound, to rest 0.02 rad below it, while wrist 3
     # needs 1.7 s: the minimum-acceleration answer without the elbow's bound overshoots past pi.
     import skillblend_blend.qp_transition as qp
@@ -66,18 +66,20 @@ def test_a_bound_left_out_and_crossed_is_solved_again_with_it():
     q0[2], q1[2], q1[5] = np.pi - 0.1, np.pi - 0.02, q1[5] + 2.0
     assert qp.near_bounds(q0, v0, q1, np.zeros(6), limits)[2]
     tr = solve_transition(q0, v0, q1, np.zeros(6), limits, DT)
-    solves, original = [], (qp.near_bounds, qp._solve)
-    qp.near_bounds = lambda *args, **kw: np.zeros(6, dtype=bool)
-    qp._solve = lambda problem, solver: (solves.append(problem[6] is None and problem[2].shape[0]),
-                                         original[1](problem, solver))[1]
-    try:
-        again = solve_transition(q0, v0, q1, np.zeros(6), limits, DT)
-    finally:
-        qp.near_bounds, qp._solve = original
+    inequality_rows = []  # rows of G in each QP solved
+    solve = qp._solve
+
+    def counting_solve(problem, solver):
+        inequality_rows.append(problem[2].shape[0])
+        return solve(problem, solver)
+
+    monkeypatch.setattr(qp, 'near_bounds', lambda *args, **kw: np.zeros(6, dtype=bool))
+    monkeypatch.setattr(qp, '_solve', counting_solve)
+    again = solve_transition(q0, v0, q1, np.zeros(6), limits, DT)
     check(again, q0, v0, q1, np.zeros(6), limits)
     assert np.allclose(again.q, tr.q, atol=1e-6)
     # the first QP had no position rows; a later one had every bound
-    assert len(set(solves)) == 2 and solves[0] == min(solves)
+    assert len(set(inequality_rows)) == 2 and inequality_rows[0] == min(inequality_rows)
 
 
 def test_bounds_far_from_the_move_change_nothing():
