@@ -185,16 +185,12 @@ def bench_service():
         full = latency('gmr', 'reference: trajectory_dt 0, every 2 ms sample')
         print(f'gmr latency ratio default / every-sample reference: {default["gmr"] / full:.2f}')
         # the core alone on the same skills, for the split between generation/transport and sequencing
-        from skillblend_blend.sequencer import SequenceOptions, SkillTrajectory, sequence
-        from skillblend_driver.conversions import joint_trajectory_to_arrays
+        from skillblend_blend.sequencer import SequenceOptions, sequence
         from skillblend_msgs.srv import GenerateSkill
         gen = node.create_client(GenerateSkill, '/lfd/generate_skill')
-        skills = []
         t0 = time.perf_counter()
-        for s in ['Up_B', 'Down_B'] * 3:
-            g = call(gen, GenerateSkill.Request(skill=s, method='gmr', dt=DT))
-            t, q, _, _ = joint_trajectory_to_arrays(g.trajectory)
-            skills.append(SkillTrajectory(t, q, np.asarray(g.covariance).reshape(len(q), 6, 6), s, 'gmr'))
+        skills = [as_skill(call(gen, GenerateSkill.Request(skill=s, method='gmr', dt=DT)), s, 'gmr')
+                  for s in ['Up_B', 'Down_B'] * 3]
         t_gen = time.perf_counter() - t0
         best, med, _ = best_of(lambda: sequence(skills, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT), 5)
         print(f'gmr: 6 generate calls from this process {t_gen:.3f} s; sequencer core best {best:.3f} s, '
@@ -207,6 +203,16 @@ def bench_service():
         print_split(blend)
 
 
+def as_skill(response, name, method):
+    """A GenerateSkill response as the sequencer's SkillTrajectory (covariance for GMR)."""
+    from skillblend_blend.sequencer import SkillTrajectory
+    from skillblend_driver.conversions import joint_trajectory_to_arrays
+
+    t, q, _, _ = joint_trajectory_to_arrays(response.trajectory)
+    cov = np.asarray(response.covariance).reshape(len(q), 6, 6) if len(response.covariance) else None
+    return SkillTrajectory(t, q, cov, name, method)
+
+
 def sweep_scales(generate):
     """Reference sequence (home, Up_B, Down_B, Up_B, Down_B, home) per acceleration_scale.
 
@@ -215,17 +221,10 @@ def sweep_scales(generate):
     the scale; the issue's targets are ratio <= 0.3 and duration no longer.
     """
     from skillblend_blend.metrics import compute_metrics
-    from skillblend_blend.sequencer import SequenceOptions, SkillTrajectory, sequence
-    from skillblend_driver.conversions import joint_trajectory_to_arrays
+    from skillblend_blend.sequencer import SequenceOptions, sequence
 
     print('\n--- 4. Peak |qdd| and duration vs acceleration_scale (reference: plain concatenation, same scale)')
-    skills = {}
-    for s in ('Up_B', 'Down_B'):
-        for m in ('dmp', 'gmr'):
-            g = generate(s, m)
-            t, q, _, _ = joint_trajectory_to_arrays(g.trajectory)
-            cov = np.asarray(g.covariance).reshape(len(q), 6, 6) if len(g.covariance) else None
-            skills[s, m] = SkillTrajectory(t, q, cov, s, m)
+    skills = {(s, m): as_skill(generate(s, m), s, m) for s in ('Up_B', 'Down_B') for m in ('dmp', 'gmr')}
     print(f'{"scale":>6s} {"plan":5s} {"peak blended":>12s} {"peak plain":>10s} {"ratio":>6s} '
           f'{"T blended":>9s} {"T plain":>8s} {"dT":>7s}')
     for scale in (0.2, 0.3, 0.4, 0.5, 0.7):
