@@ -10,7 +10,7 @@ stay under 1.5 mm), ROS latency between /tcp_pose, the operator and /cmd_twist (
 import numpy as np
 import pytest
 from rcl_interfaces.srv import GetParameters
-from ros_testing import call_service, wait_for_service
+from ros_testing import call_service, wait_for, wait_for_service
 from rosbags.rosbag2 import Reader
 
 from skillblend_bringup import teach_node as teach
@@ -99,6 +99,23 @@ def test_operator_refuses_bad_requests(launch_node, ros_node, tmp_path):
     # The arm is at HOME, far from the start of up_b: refused, nothing pushed.
     res = call_service(ros_node, client, TeachDemo.Request(path='up_b', seed=1))
     assert not res.success and 'move the arm there first' in res.message
+
+
+def test_operator_survives_many_demo_requests(launch_node, ros_node, tmp_path):
+    # Each request subscribes to the 500 Hz /tcp_pose for its duration and unsubscribes after.
+    # With the subscription on the operator node itself, its MultiThreadedExecutor's spin died of
+    # InvalidHandle (rclpy race, see skillblend_driver.subscriber_thread): in CI mid-demo, here
+    # after 200 quick requests in 1 of 3 runs of 400. A race, so this catches a regression only often.
+    driver, *_, operator = start_cell(launch_node, tmp_path)
+    client = ros_node.create_client(TeachDemo, '/operator/teach_demo')
+    wait_for_service(ros_node, client)
+    for i in range(150):
+        future = client.call_async(TeachDemo.Request(path='up_b', seed=i))
+        assert wait_for(lambda f=future: f.done() or not operator.alive(), ros_node, timeout=10.0), i
+        assert operator.alive(), f'the operator died after {i} requests:\n{operator.output()[-3000:]}'
+        res = future.result()
+        assert not res.success and 'move the arm there first' in res.message, (i, res.message)
+    assert driver.alive()
 
 
 def test_teach_names_the_missing_node(ros_node):

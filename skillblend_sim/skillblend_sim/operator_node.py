@@ -17,6 +17,7 @@ from rclpy.node import Node
 
 from skillblend_driver import conversions
 from skillblend_driver.node_main import spin_node
+from skillblend_driver.subscriber_thread import SubscriberThread
 from skillblend_msgs.srv import TeachDemo
 from skillblend_sim import cell
 from skillblend_sim import operator as op
@@ -85,7 +86,6 @@ class OperatorNode(Node):
         self._pose_count = 0
         self._busy = threading.Lock()
         self.wrench_pub = self.create_publisher(WrenchStamped, '/sim/external_wrench', 10)
-        self._pose_group = MutuallyExclusiveCallbackGroup()
         self.create_service(TeachDemo, '~/teach_demo', self.on_teach, callback_group=MutuallyExclusiveCallbackGroup())
 
     def on_pose(self, msg):
@@ -112,16 +112,16 @@ class OperatorNode(Node):
         if not self._busy.acquire(blocking=False):
             response.message = 'already teaching a demo'
             return response
-        # /tcp_pose (500 Hz) is only subscribed during a demo: an idle operator costs nothing.
+        # /tcp_pose (500 Hz) is only subscribed during a demo: an idle operator costs nothing. The
+        # subscription lives on a helper node with its own executor: destroying it on this node while
+        # the MultiThreadedExecutor waits would kill the node (see skillblend_driver.subscriber_thread).
         with self._pose_lock:
             self._pose = None
-        subscription = self.create_subscription(PoseStamped, '/tcp_pose', self.on_pose, 10,
-                                                callback_group=self._pose_group)
         try:
-            return self._teach(request, response)
+            with SubscriberThread(self, [(PoseStamped, '/tcp_pose', self.on_pose, 10)], 'hand'):
+                return self._teach(request, response)
         finally:
             self._publish(np.zeros(6))
-            self.destroy_subscription(subscription)
             self._busy.release()
 
     def _teach(self, request, response):

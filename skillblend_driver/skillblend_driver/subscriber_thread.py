@@ -1,0 +1,65 @@
+"""Subscriptions of a node on a small helper node with an executor thread of its own.
+
+Two reasons to keep subscriptions off a node's main executor:
+
+- **Latency** (the driver's /cmd_twist): the driver's executor also serves an action server and a
+  dozen services; rclpy rebuilds that wait set in Python for every dispatch, which delayed 100 Hz
+  twists by 2-6 ms (median; up to 30 ms) on this 2-core machine, while a node with only the command
+  subscriptions receives them in < 1 ms. The twist watchdog counts from receipt, so that delay was
+  stop latency.
+- **Subscriptions that come and go** (the operator's /tcp_pose, one per demo): destroying a
+  subscription while a MultiThreadedExecutor waits in another thread kills that executor's spin
+  (Jazzy rclpy: ``InvalidHandle`` from the subscription's QoS event handler in ``add_to_wait_set``).
+  A helper is destroyed only after its own executor has stopped, so nothing races.
+"""
+import threading
+
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+
+class SubscriberThread:
+    """A hidden helper node ``_<parent>_<suffix>`` with subscriptions spun in a daemon thread.
+
+    Topic names are resolved by ``parent`` (its namespace and remappings apply); the helper ignores
+    the global arguments so that a ``__node:=`` remap renames only the parent.
+    """
+
+    def __init__(self, parent, subscriptions, suffix):
+        """``subscriptions``: iterable of (message type, topic, callback, QoS depth)."""
+        name = f'_{parent.get_name()}_{suffix}'
+        self.node = rclpy.create_node(name, namespace=parent.get_namespace(), context=parent.context,
+                                      use_global_arguments=False, start_parameter_services=False)
+        for msg_type, topic, callback, depth in subscriptions:
+            self.node.create_subscription(msg_type, parent.resolve_topic_name(topic), callback, depth)
+        self._context = parent.context
+        self.executor = SingleThreadedExecutor(context=parent.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except ExternalShutdownException:
+            pass
+        except RCLError:
+            # SIGINT's handler shut the context down while spin_once built its wait set.
+            if self._context.ok():
+                raise
+
+    def shutdown(self):
+        """Stop the thread, then destroy the helper node. Safe to call twice."""
+        if self.node is None:
+            return
+        self.executor.shutdown(timeout_sec=1.0)
+        self._thread.join(timeout=2.0)
+        self.node.destroy_node()
+        self.node = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.shutdown()
