@@ -374,6 +374,10 @@ def run(out, demos=None, n_demos=5, quick=False, experiments=None, data_dir=None
                 progress.say(results['meta']['frames_note'])
         if results['experiments']:
             results['meta']['summary_plot'] = report.write_summary_plot(out, results['experiments'])
+    except Exception:
+        # A node that died is the cause to report, with the end of its log, not the missing service.
+        study.group.check_alive()
+        raise
     finally:
         results['meta']['timings'] = progress.done()
         report.write_results(out, results)
