@@ -104,8 +104,8 @@ def test_operator_refuses_bad_requests(launch_node, ros_node, tmp_path):
 def test_operator_survives_many_demo_requests(launch_node, ros_node, tmp_path):
     # Each request subscribes to the 500 Hz /tcp_pose for its duration and unsubscribes after.
     # With the subscription on the operator node itself, its MultiThreadedExecutor's spin died of
-    # InvalidHandle (rclpy race, see skillblend_driver.subscriber_thread): in CI mid-demo, here
-    # after 200 quick requests in 1 of 3 runs of 400. A race, so this catches a regression only often.
+    # InvalidHandle (rclpy race, see skillblend_driver.subscriber_node): in CI mid-demo, here
+    # after 200 quick requests in 1 of 3 runs of 400. A race: this catches a regression only sometimes.
     driver, *_, operator = start_cell(launch_node, tmp_path)
     client = ros_node.create_client(TeachDemo, '/operator/teach_demo')
     wait_for_service(ros_node, client)

@@ -1,6 +1,5 @@
 """NodeGroup: nodes found through the ament index, one log each, a dead node reported with its log."""
 import os
-import pathlib
 import stat
 
 import pytest
@@ -64,4 +63,4 @@ def test_parameter_arguments_render_like_the_ros2_cli():
 
 def test_log_directory_is_created(tmp_path):
     NodeGroup(tmp_path / 'a' / 'b')
-    assert pathlib.Path(tmp_path / 'a' / 'b').is_dir()
+    assert (tmp_path / 'a' / 'b').is_dir()

@@ -24,7 +24,7 @@ from std_srvs.srv import Trigger
 from skillblend_driver import conversions, ur5e
 from skillblend_driver.control_loop import ControlLoop, LoopOptions, TrajectoryJob
 from skillblend_driver.node_main import spin_node
-from skillblend_driver.subscriber_thread import SubscriberThread
+from skillblend_driver.subscriber_node import SubscriberNode
 from skillblend_driver.trajectory_check import TrajectoryError, check_trajectory
 from skillblend_msgs.action import ExecuteTrajectory
 from skillblend_msgs.srv import SetGripper
@@ -143,8 +143,8 @@ class DriverNode(Node):
         commands = [(TwistStamped, '/cmd_twist', self.on_twist, 10)]
         if self.is_sim:
             commands.append((WrenchStamped, '/sim/external_wrench', self.on_external_wrench, 10))
-        # Their own executor thread: the watchdog counts from receipt (see subscriber_thread).
-        self.commands = SubscriberThread(self, commands, 'commands')
+        # Their own executor thread: the watchdog counts from receipt (see subscriber_node).
+        self.commands = SubscriberNode(self, commands, 'commands')
         group = ReentrantCallbackGroup()
         self.action = ActionServer(self, ExecuteTrajectory, '~/execute_trajectory', self.execute,
                                    goal_callback=lambda goal: GoalResponse.ACCEPT,

@@ -17,7 +17,7 @@ from rclpy.node import Node
 
 from skillblend_driver import conversions
 from skillblend_driver.node_main import spin_node
-from skillblend_driver.subscriber_thread import SubscriberThread
+from skillblend_driver.subscriber_node import SubscriberNode
 from skillblend_msgs.srv import TeachDemo
 from skillblend_sim import cell
 from skillblend_sim import operator as op
@@ -114,11 +114,11 @@ class OperatorNode(Node):
             return response
         # /tcp_pose (500 Hz) is only subscribed during a demo: an idle operator costs nothing. The
         # subscription lives on a helper node with its own executor: destroying it on this node while
-        # the MultiThreadedExecutor waits would kill the node (see skillblend_driver.subscriber_thread).
+        # the MultiThreadedExecutor waits would kill the node (see skillblend_driver.subscriber_node).
         with self._pose_lock:
             self._pose = None
         try:
-            with SubscriberThread(self, [(PoseStamped, '/tcp_pose', self.on_pose, 10)], 'hand'):
+            with SubscriberNode(self, [(PoseStamped, '/tcp_pose', self.on_pose, 10)], 'hand'):
                 return self._teach(request, response)
         finally:
             self._publish(np.zeros(6))

@@ -19,7 +19,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 
-class SubscriberThread:
+class SubscriberNode:
     """A hidden helper node ``_<parent>_<suffix>`` with subscriptions spun in a daemon thread.
 
     Topic names are resolved by ``parent`` (its namespace and remappings apply); the helper ignores

@@ -1,4 +1,4 @@
-"""SubscriberThread: subscriptions that come and go beside a node spun by a MultiThreadedExecutor.
+"""SubscriberNode: subscriptions that come and go beside a node spun by a MultiThreadedExecutor.
 
 The failure it exists for (what killed the operator node in CI): the same cycles with the
 subscription created and destroyed on the spun parent itself raised ``InvalidHandle`` out of
@@ -14,7 +14,7 @@ rclpy = pytest.importorskip('rclpy')
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 
-from skillblend_driver.subscriber_thread import SubscriberThread  # noqa: E402
+from skillblend_driver.subscriber_node import SubscriberNode  # noqa: E402
 
 CYCLES = 40
 
@@ -56,7 +56,7 @@ def test_helpers_come_and_go_without_killing_the_parents_executor(spun_parent):
     received = []
     for i in range(CYCLES):
         counter = []
-        with SubscriberThread(parent, [(PoseStamped, '/sub_thread_test', counter.append, 10)], 'hand') as helper:
+        with SubscriberNode(parent, [(PoseStamped, '/sub_thread_test', counter.append, 10)], 'hand') as helper:
             assert helper.node.get_name() == '_sub_thread_parent_hand'
             deadline = time.monotonic() + 5.0
             while len(counter) < 3 and time.monotonic() < deadline:
