@@ -24,8 +24,8 @@ def spun_parent():
     """A parent node spun by a 3-thread executor, a 500 Hz publisher, and the spin's exceptions."""
     context = rclpy.Context()
     rclpy.init(context=context)
-    parent = rclpy.create_node('sub_thread_parent', context=context)
-    publisher = parent.create_publisher(PoseStamped, '/sub_thread_test', 10)
+    parent = rclpy.create_node('subscriber_node_parent', context=context)
+    publisher = parent.create_publisher(PoseStamped, '/subscriber_node_test', 10)
     executor = MultiThreadedExecutor(num_threads=3, context=context)
     executor.add_node(parent)
     errors, stop = [], threading.Event()
@@ -56,8 +56,8 @@ def test_helpers_come_and_go_without_killing_the_parents_executor(spun_parent):
     received = []
     for i in range(CYCLES):
         counter = []
-        with SubscriberNode(parent, [(PoseStamped, '/sub_thread_test', counter.append, 10)], 'hand') as helper:
-            assert helper.node.get_name() == '_sub_thread_parent_hand'
+        with SubscriberNode(parent, [(PoseStamped, '/subscriber_node_test', counter.append, 10)], 'hand') as helper:
+            assert helper.node.get_name() == '_subscriber_node_parent_hand'
             deadline = time.monotonic() + 5.0
             while len(counter) < 3 and time.monotonic() < deadline:
                 time.sleep(0.002)
