@@ -8,35 +8,13 @@ import pathlib
 import sys
 import time
 
-import numpy as np
-
+from skillblend_bringup.layout import node_parameters
+from skillblend_bringup.trajectory_io import load_trajectory, save_trajectory
 from skillblend_driver import ur5e
 
 DEFAULT_DATA_DIR = pathlib.Path('data')
 #: [s] how long a subcommand waits for the node it needs (the global --wait option)
 _discovery_timeout = 5.0
-
-
-def _data_layout(data_dir):
-    data_dir = pathlib.Path(data_dir).resolve()
-    return {'data_dir': data_dir, 'skill_dir': data_dir / 'skills', 'demo_dir': data_dir / 'demos'}
-
-
-def node_parameters(data_dir, backend='sim', robot_ip='', real_time=True, object_a_offset=(0.0, 0.0, 0.0)):
-    """Parameters of each node for ``skillblend up`` (one data tree shared by recorder and lfd)."""
-    layout = _data_layout(data_dir)
-    driver = {'backend': backend, 'sim.real_time': real_time,
-              'sim.object_a_offset': [float(v) for v in object_a_offset]}
-    if robot_ip:
-        driver['robot_ip'] = robot_ip
-    return {
-        'driver': driver,
-        'admittance': {},
-        'recorder': {'data_dir': str(layout['demo_dir'])},
-        'operator': {'object_a_offset': [float(v) for v in object_a_offset]},
-        'lfd': {'data_dir': str(layout['data_dir']), 'skill_dir': str(layout['skill_dir'])},
-        'blend': {},
-    }
 
 
 def _commander():
@@ -155,29 +133,6 @@ def _config_arg(text):
     return text if not any(c.isdigit() for c in text) else [float(v) for v in text.split(',')]
 
 
-def save_trajectory(path, t, q, qd=None):
-    """Write a trajectory as .npz (t (n,) [s], q (n, 6) [rad], optional qd), atomically."""
-    path = pathlib.Path(path)
-    tmp = path.with_name(path.name + '.tmp.npz')
-    arrays = {'t': np.asarray(t, float), 'q': np.asarray(q, float)}
-    if qd is not None:
-        arrays['qd'] = np.asarray(qd, float)
-    np.savez(tmp, **arrays)
-    tmp.replace(path)
-
-
-def load_trajectory(path):
-    """Read a trajectory .npz written by :func:`save_trajectory` (validated, never unpickled)."""
-    with np.load(path, allow_pickle=False) as data:
-        if 't' not in data or 'q' not in data:
-            raise ValueError(f'{path}: a trajectory file needs arrays t and q')
-        t, q = np.asarray(data['t'], float), np.asarray(data['q'], float)
-        qd = np.asarray(data['qd'], float) if 'qd' in data else None
-    if t.ndim != 1 or q.shape != (t.size, ur5e.DOF) or not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
-        raise ValueError(f'{path}: t must be (n,) and q (n, {ur5e.DOF}), all finite')
-    return t, q, qd
-
-
 def cmd_sequence(args):
     from skillblend_bringup.conversions import options_to_msg, step_to_msg
     from skillblend_driver.conversions import joint_trajectory_to_arrays
@@ -239,9 +194,9 @@ def cmd_report(args):
 
 
 def cmd_demo(args):
-    from skillblend_bringup import demo
+    from skillblend_bringup import study
 
-    return demo.run(out=pathlib.Path(args.out), demos=args.demos, n_demos=args.n_demos, quick=args.quick,
+    return study.run(out=pathlib.Path(args.out), demos=args.demos, n_demos=args.n_demos, quick=args.quick,
                     experiments=args.experiments, data_dir=args.data_dir)
 
 

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from skillblend_bringup import report
-from skillblend_bringup.cli import load_trajectory, parse_step, save_trajectory
+from skillblend_bringup.cli import parse_step
 from skillblend_bringup.task import EXPERIMENTS, Options, Step, load_task, reference_steps
+from skillblend_bringup.trajectory_io import load_trajectory, save_trajectory
 from skillblend_driver import ur5e
 
 

@@ -38,6 +38,11 @@ VELOCITY_LIMITS = np.full(DOF, np.pi)
 #: BlendOptions' acceleration_scale (default 0.3) lowers it further for planning.
 ACCELERATION_LIMITS = np.full(DOF, np.deg2rad(800.0))
 
+#: Joint jerk limits [rad/s^3]. UR publishes none either; 5 x the acceleration ceiling per second
+#: is skillblend's own ceiling for what may be sent to the arm. BlendOptions' jerk_scale lowers it
+#: for planning.
+JERK_LIMITS = 5.0 * ACCELERATION_LIMITS
+
 #: Nominal DH parameters [m] (a, d, alpha) of the UR5e.
 DH_A = np.array([0.0, -0.425, -0.3922, 0.0, 0.0, 0.0])
 DH_D = np.array([0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996])

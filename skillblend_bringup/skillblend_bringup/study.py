@@ -1,4 +1,4 @@
-"""The main job: the whole reference study in simulation, with a report.
+"""The reference study (the main job, `skillblend demo`): the whole study in simulation, with a report.
 
 1. bring up driver (sim), admittance, recorder, operator, lfd and blend as processes;
 2. teach the four skills of the reference task in sim (operator + admittance + recorder), or
@@ -16,9 +16,10 @@ import time
 import numpy as np
 
 from skillblend_bringup import report
-from skillblend_bringup.cli import node_parameters, save_trajectory
+from skillblend_bringup.layout import node_parameters
 from skillblend_bringup.processes import NodeGroup
 from skillblend_bringup.task import EXPERIMENTS, Step, reference_steps
+from skillblend_bringup.trajectory_io import load_trajectory, save_trajectory
 from skillblend_driver import ur5e
 
 SIM_SKILLS = ('up_b', 'down_b', 'insert_a', 'extract_a')
@@ -247,7 +248,6 @@ class Study:
 def _plot(out, name, entry, reference=None):
     """Velocity/acceleration profiles of the executed run, beside the executed plain concatenation."""
     from skillblend_blend import plots
-    from skillblend_bringup.cli import load_trajectory
 
     path = out / 'plots' / f'{name}.png'
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -269,7 +269,6 @@ def _frames(out, executed_file, cell):
     """
     from scipy.spatial.transform import Rotation
 
-    from skillblend_bringup.cli import load_trajectory
     from skillblend_sim import cell as sim_cell
     from skillblend_sim import render
 

@@ -14,7 +14,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from skillblend_blend.metrics import compute_metrics
-from skillblend_bringup.cli import load_trajectory
+from skillblend_bringup.trajectory_io import load_trajectory
 from skillblend_driver import ur5e
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
