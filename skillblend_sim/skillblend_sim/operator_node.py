@@ -11,75 +11,80 @@ import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
 from skillblend_driver import conversions
 from skillblend_driver.node_main import spin_node
+from skillblend_driver.node_parameters import declare
+from skillblend_driver.parameter_spec import Param
 from skillblend_driver.subscriber_node import SubscriberNode
 from skillblend_msgs.srv import TeachDemo
 from skillblend_sim import cell
 from skillblend_sim import operator as op
 
+_HAND = op.OperatorParams()
 HAND = (
-    ('hand.stiffness', 400.0, 'K of the pull toward the moving target [N/m]'),
-    ('hand.damping', 60.0, 'D of the pull [N s/m]'),
-    ('hand.feedforward_damping', 25.0, 'damping the person feels and pushes against [N s/m]'),
-    ('hand.feedforward_dead_band', 2.5, 'extra push through the F/T dead band [N]'),
-    ('hand.feedforward_mass', 10.0, 'mass the person feels [kg]'),
-    ('hand.feedforward_force', 0.2, 'force over which the dead-band push fades in [N]'),
-    ('hand.rot_stiffness', 5.0, 'orientation pull [N m/rad]'),
-    ('hand.rot_damping', 0.5, 'orientation damping [N m s/rad]'),
-    ('hand.max_force', 40.0, 'largest force the hand applies [N]'),
-    ('hand.max_torque', 3.0, 'largest torque the hand applies [N m]'),
-    ('hand.settle_time', 1.0, 'longest hold at the path end before letting go [s]'),
-    ('hand.settle_tolerance', 0.002, 'let go once this close to the end [m]'),
-    ('hand.velocity_cutoff', 20.0, 'low-pass cutoff on the measured flange velocity [Hz]'),
+    Param('hand.stiffness', _HAND.stiffness, 'K of the pull toward the moving target [N/m]', (0.0, 1e5)),
+    Param('hand.damping', _HAND.damping, 'D of the pull [N s/m]', (0.0, 1e4)),
+    Param('hand.feedforward_damping', _HAND.feedforward_damping,
+          'damping the person feels and pushes against [N s/m]', (0.0, 1e4)),
+    Param('hand.feedforward_dead_band', _HAND.feedforward_dead_band, 'extra push through the F/T dead band [N]',
+          (0.0, 100.0)),
+    Param('hand.feedforward_mass', _HAND.feedforward_mass, 'mass the person feels [kg]', (0.0, 1000.0)),
+    Param('hand.feedforward_force', _HAND.feedforward_force, 'force over which the dead-band push fades in [N]',
+          (1e-6, 100.0)),
+    Param('hand.rot_stiffness', _HAND.rot_stiffness, 'orientation pull [N m/rad]', (0.0, 1e3)),
+    Param('hand.rot_damping', _HAND.rot_damping, 'orientation damping [N m s/rad]', (0.0, 1e3)),
+    Param('hand.max_force', _HAND.max_force, 'largest force the hand applies [N]', (0.0, 200.0)),
+    Param('hand.max_torque', _HAND.max_torque, 'largest torque the hand applies [N m]', (0.0, 50.0)),
+    Param('hand.settle_time', _HAND.settle_time, 'longest hold at the path end before letting go [s]',
+          (0.0, 60.0)),
+    Param('hand.settle_tolerance', _HAND.settle_tolerance, 'let go once this close to the end [m]', (0.0, 0.1)),
+    Param('hand.velocity_cutoff', _HAND.velocity_cutoff, 'low-pass cutoff on the measured flange velocity [Hz]',
+          (0.1, 250.0)),
 )
 VARIATION = (
-    ('variation.speed_min', 0.85, 'slowest speed factor'),
-    ('variation.speed_max', 1.15, 'fastest speed factor'),
-    ('variation.max_offset', 0.003, 'largest lateral offset at mid-path [m] (x 0.3 on the A paths)'),
-    ('variation.max_pauses', 2, 'most hesitation pauses per demo'),
-    ('variation.pause_min', 0.2, 'shortest pause [s]'),
-    ('variation.pause_max', 0.6, 'longest pause [s]'),
-    ('variation.noise_force', 0.3, 'white noise on the applied force, std [N]'),
-    ('variation.noise_torque', 0.005, 'white noise on the applied torque, std [N m]'),
+    Param('variation.speed_min', 0.85, 'slowest speed factor [1]', (0.1, 10.0)),
+    Param('variation.speed_max', 1.15, 'fastest speed factor [1]', (0.1, 10.0)),
+    Param('variation.max_offset', 0.003, 'largest lateral offset at mid-path [m] (x 0.3 on the A paths)',
+          (0.0, 0.05)),
+    Param('variation.max_pauses', 2, 'most hesitation pauses per demo [1]', (0, 10)),
+    Param('variation.pause_min', 0.2, 'shortest pause [s]', (0.0, 10.0)),
+    Param('variation.pause_max', 0.6, 'longest pause [s]', (0.0, 10.0)),
+    Param('variation.noise_force', 0.3, 'white noise on the applied force, std [N]', (0.0, 10.0)),
+    Param('variation.noise_torque', 0.005, 'white noise on the applied torque, std [N m]', (0.0, 1.0)),
+)
+PARAMETERS = (
+    Param('rate', 100.0, 'wrench publication rate [Hz]', (1.0, 1000.0)),
+    Param('start_tolerance', 0.02, 'the flange must be this close to the path start to begin [m]', (0.0, 0.5)),
+    Param('pose_timeout', 2.0, 'abort the demo if /tcp_pose is older than this [s]', (0.01, 60.0)),
+    Param('object_a_offset', [0.0, 0.0, 0.0],
+          'translation of object A from its nominal place [m] (moves the A paths)', (-0.5, 0.5), length=3),
+    Param('pose_period', 0.002, "sim time per /tcp_pose message [s] (the sim driver publishes once per 2 ms step); "
+          "the hand's clock counts poses, so it keeps pace with a sim slower than real time. 0 = wall clock",
+          (0.0, 1.0)),
+    Param('path_points', 200, 'waypoints per path [1]', (2, 100_000)),
+    *(Param(f'durations.{name}', default, f'nominal duration of path {name} [s]', (0.1, 600.0))
+      for name, default in op.NOMINAL_DURATIONS.items()),
+    *HAND,
+    *VARIATION,
 )
 
 
 class OperatorNode(Node):
     def __init__(self):
         super().__init__('operator')
-        self.declare_parameter('rate', 100.0, ParameterDescriptor(description='wrench publication rate [Hz]'))
-        self.declare_parameter('start_tolerance', 0.02, ParameterDescriptor(
-            description='the flange must be this close to the path start to begin [m]'))
-        self.declare_parameter('pose_timeout', 2.0, ParameterDescriptor(
-            description='abort the demo if /tcp_pose is older than this [s]'))
-        self.declare_parameter('object_a_offset', [0.0, 0.0, 0.0], ParameterDescriptor(
-            description='translation of object A from its nominal place [m] (moves the A paths)'))
-        self.declare_parameter('pose_period', 0.002, ParameterDescriptor(
-            description='[s] sim time per /tcp_pose message (the sim driver publishes once per 2 ms step); '
-                        'the hand\'s clock counts poses, so it keeps pace with a sim slower than real time. '
-                        '0 = wall clock'))
-        self.declare_parameter('path_points', 200, ParameterDescriptor(description='waypoints per path'))
-        for name, default in op.NOMINAL_DURATIONS.items():
-            self.declare_parameter(f'durations.{name}', default, ParameterDescriptor(
-                description=f'nominal duration of path {name} [s]'))
-        for name, default, description in HAND + VARIATION:
-            self.declare_parameter(name, default, ParameterDescriptor(description=description))
-        self.rate = float(self.get_parameter('rate').value)
-        if not self.rate > 0:
-            raise ValueError(f'parameter rate must be positive, got {self.rate}')
-        self.start_tolerance = float(self.get_parameter('start_tolerance').value)
-        self.pose_timeout = float(self.get_parameter('pose_timeout').value)
-        self.pose_period = float(self.get_parameter('pose_period').value)
-        geometry = cell.CellGeometry(object_a_offset=tuple(self.get_parameter('object_a_offset').value))
-        self.paths = cell.skill_paths(geometry, n=int(self.get_parameter('path_points').value))
-        self.durations = {n: float(self.get_parameter(f'durations.{n}').value) for n in op.NOMINAL_DURATIONS}
-        self.hand = op.OperatorParams(**{n.split('.', 1)[1]: self.get_parameter(n).value for n, _, _ in HAND})
-        self.variation = {n.split('.', 1)[1]: self.get_parameter(n).value for n, _, _ in VARIATION}
+        p = declare(self, PARAMETERS)
+        self.rate = p['rate']
+        self.start_tolerance = p['start_tolerance']
+        self.pose_timeout = p['pose_timeout']
+        self.pose_period = p['pose_period']
+        geometry = cell.CellGeometry(object_a_offset=tuple(p['object_a_offset']))
+        self.paths = cell.skill_paths(geometry, n=p['path_points'])
+        self.durations = {n: p[f'durations.{n}'] for n in op.NOMINAL_DURATIONS}
+        self.hand = op.OperatorParams(**{q.name.split('.', 1)[1]: p[q.name] for q in HAND})
+        self.variation = {q.name.split('.', 1)[1]: p[q.name] for q in VARIATION}
 
         self._pose_lock = threading.Lock()
         self._pose = None  # (monotonic time, position, quaternion, number of poses received)
