@@ -1,11 +1,12 @@
 """The scripted peg task through the driver node: pick at B, insert into A, all over ROS.
 
-Each segment of ``skillblend_sim.task_script.reference_task`` goes to /driver/execute_trajectory
+Each segment of ``scripted_task.reference_task`` (test/) goes to /driver/execute_trajectory
 (positions at the control period), gripper commands to /driver/set_gripper; the peg's pose
 comes back on /sim/peg_pose and is checked against object A's hole (cell geometry).
 """
 import numpy as np
 import pytest
+import scripted_task as task_script
 from geometry_msgs.msg import PoseStamped
 from rclpy.action import ActionClient
 from ros_testing import call_service, wait_for
@@ -16,7 +17,6 @@ from skillblend_driver import conversions, ur5e
 from skillblend_msgs.action import ExecuteTrajectory
 from skillblend_msgs.srv import SetGripper
 
-task_script = pytest.importorskip('skillblend_sim.task_script')
 cell = pytest.importorskip('skillblend_sim.cell')
 
 pytestmark = pytest.mark.integration

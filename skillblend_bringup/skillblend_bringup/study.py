@@ -150,8 +150,8 @@ class Study:
 
     def move_to(self, q_goal):
         """Bring the arm to ``q_goal`` with a positioning move (skipped when already there)."""
-        from skillblend_bringup.motion import minimum_jerk_move
         from skillblend_driver.conversions import arrays_to_joint_trajectory
+        from skillblend_driver.minimum_jerk import minimum_jerk_move
 
         q_now = self.commander.joint_positions()
         if np.abs(q_now - q_goal).max() < 2e-3:

@@ -27,9 +27,9 @@ from rclpy.action import ActionClient
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
-from skillblend_bringup.motion import minimum_jerk_move
 from skillblend_driver import ur5e
 from skillblend_driver.conversions import arrays_to_joint_trajectory
+from skillblend_driver.minimum_jerk import minimum_jerk_move
 from skillblend_msgs.action import ExecuteTrajectory
 from skillblend_msgs.srv import StartRecording, StopRecording, TeachDemo
 from skillblend_sim import cell

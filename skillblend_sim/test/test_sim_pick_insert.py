@@ -1,9 +1,10 @@
 """The peg is picked at B, carried, inserted into A's horizontal hole and extracted, by script."""
 import numpy as np
 import pytest
+import scripted_task as task_script
 from scipy.spatial.transform import Rotation
 
-from skillblend_sim import cell, task_script
+from skillblend_sim import cell
 from skillblend_sim.sim_backend import SimBackend
 
 

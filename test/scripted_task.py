@@ -2,13 +2,14 @@
 
 The script is plain joint trajectories sampled at the control rate (quintic joint moves between
 task configurations, DH inverse kinematics along the Cartesian skill paths) plus gripper commands.
-Tests and the driver's integration tests use it as a known-good motion; it learns nothing.
+A test helper (on the tests' path): the sim and driver integration tests use it as a
+known-good motion; it learns nothing, and nothing in the product runs it.
 """
 import dataclasses
 
 import numpy as np
 
-from skillblend_driver import ur5e
+from skillblend_driver import minimum_jerk, ur5e
 from skillblend_sim import cell
 
 
@@ -31,10 +32,9 @@ class Segment:
 
 
 def quintic_move(q_start, q_goal, duration, period=ur5e.CONTROL_PERIOD):
-    """Joint move with zero velocity and acceleration at both ends, shape (n, 6) [rad]."""
+    """Rest-to-rest minimum-jerk joint move, shape (n, 6) [rad], the first sample one period after start."""
     n = max(1, int(round(duration / period)))
-    s = np.arange(1, n + 1) / n
-    s = s ** 3 * (10.0 - 15.0 * s + 6.0 * s ** 2)
+    s = minimum_jerk.profile(np.arange(1, n + 1) / n)[0]
     q_start, q_goal = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
     return q_start + s[:, None] * (q_goal - q_start)
 

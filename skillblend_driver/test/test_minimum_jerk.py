@@ -1,8 +1,9 @@
 """The positioning move: exact ends, rest to rest, inside the scaled limits."""
 import numpy as np
+import pytest
 
-from skillblend_bringup.motion import minimum_jerk_move
 from skillblend_driver import ur5e
+from skillblend_driver.minimum_jerk import minimum_jerk_move, profile
 
 
 def test_move_reaches_goal_at_rest_within_limits():
@@ -18,3 +19,15 @@ def test_move_reaches_goal_at_rest_within_limits():
     assert np.abs(qd[:, 5]).max() > 0.99 * 0.3 * ur5e.VELOCITY_LIMITS[5]
     # qd is the derivative of q
     np.testing.assert_allclose(np.gradient(q, t, axis=0)[5:-5], qd[5:-5], atol=1e-3)
+
+
+def test_profile_derivatives_match_finite_differences_and_ends_rest():
+    tau = np.linspace(0.0, 1.0, 20001)
+    s, ds, dds = profile(tau)
+    h = tau[1] - tau[0]
+    np.testing.assert_allclose(np.gradient(s, h)[1:-1], ds[1:-1], atol=1e-6)
+    np.testing.assert_allclose(np.gradient(ds, h)[1:-1], dds[1:-1], atol=1e-5)
+    np.testing.assert_allclose([s[0], s[-1], ds[0], ds[-1], dds[0], dds[-1]], [0, 1, 0, 0, 0, 0], atol=1e-12)
+    assert ds.max() == pytest.approx(15.0 / 8.0, rel=1e-6)            # at tau = 1/2
+    assert np.abs(dds).max() == pytest.approx(10.0 / np.sqrt(3.0), rel=1e-6)
+    np.testing.assert_array_equal(profile([-1.0, 2.0])[0], [0.0, 1.0])   # clipped outside [0, 1]
