@@ -1,0 +1,67 @@
+"""The layering holds: no import cycle, imports declared in package.xml, the drawing current, no machine paths."""
+import pathlib
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / 'tools'))
+import import_graph  # noqa: E402  (a tool script, not a package)
+
+#: Roots of this development machine's trees (spelt in parts, so that this file does not name them).
+MACHINE_PATHS = tuple(f'/{name}/' for name in ('work', 'farm', 'root', 'home'))
+
+
+@pytest.fixture(scope='module')
+def graph():
+    return import_graph.module_imports(import_graph.project_modules())
+
+
+def test_no_import_cycle_between_modules(graph):
+    assert import_graph.find_cycle(graph) is None
+
+
+def test_function_level_imports_count(tmp_path):
+    # the study/cli cycle of old was function-level on one side: the reader must see it
+    pkg = tmp_path / 'skillblend_x' / 'skillblend_x'
+    pkg.mkdir(parents=True)
+    (pkg / '__init__.py').write_text('')
+    (pkg / 'a.py').write_text('from skillblend_x.b import f\n')
+    (pkg / 'b.py').write_text('def f():\n    from skillblend_x import a\n    return a\n')
+    found = import_graph.find_cycle(import_graph.module_imports(import_graph.project_modules(tmp_path)))
+    assert found == ['skillblend_x.a', 'skillblend_x.b', 'skillblend_x.a']
+
+
+def test_every_imported_package_is_declared_in_package_xml(graph):
+    for package, targets in import_graph.package_graph(graph).items():
+        manifest = ET.parse(ROOT / package / 'package.xml').getroot()
+        declared = {e.text for e in manifest if e.tag.endswith('depend')}
+        assert set(targets) <= declared, f'{package} imports {set(targets) - declared} without declaring it'
+
+
+def test_architecture_document_shows_the_current_graph():
+    done = subprocess.run([sys.executable, str(ROOT / 'tools' / 'import_graph.py'), '--check',
+                           str(ROOT / 'docs' / 'ARCHITECTURE.md')], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_no_tracked_file_names_a_development_machine():
+    files = subprocess.run(['git', 'ls-files'], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    offenders = []
+    for name in files:
+        if name.endswith('.lock'):
+            continue
+        text = (ROOT / name).read_text(errors='ignore') if (ROOT / name).is_file() else ''
+        for marker in MACHINE_PATHS:
+            if marker in text:
+                offenders.append(f'{name}: {marker}')
+    assert not offenders, offenders
+
+
+def test_license_is_the_one_package_xml_declares():
+    text = (ROOT / 'LICENSE').read_text()
+    assert 'Apache License' in text and 'Version 2.0, January 2004' in text
+    for manifest in ROOT.glob('skillblend_*/package.xml'):
+        assert ET.parse(manifest).getroot().findtext('license') == 'Apache-2.0'
