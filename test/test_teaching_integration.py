@@ -14,6 +14,7 @@ from ros_testing import call_service, wait_for, wait_for_service
 from rosbags.rosbag2 import Reader
 
 from skillblend_bringup import teach_node as teach
+from skillblend_bringup.commander_node import SkillCommander
 from skillblend_driver import ur5e
 from skillblend_lfd import bag_io
 from skillblend_msgs.srv import GenerateSkill, LearnSkill, TeachDemo
@@ -36,16 +37,24 @@ def start_cell(launch_node, data_dir, lfd=False, real_time=True):
     return nodes
 
 
+@pytest.fixture
+def commander(ros_node):
+    """The SkillCommander teach() runs on (rclpy is initialised by ros_node)."""
+    node = SkillCommander(f'test_commander_{id(ros_node)}', discovery_timeout=10.0)
+    yield node
+    node.destroy_node()
+
+
 def driver_real_time(node):
     client = node.create_client(GetParameters, '/driver/get_parameters')
     return call_service(node, client, GetParameters.Request(names=['sim.real_time'])).values[0].bool_value
 
 
-def test_taught_demos_follow_the_path_and_lfd_learns(launch_node, ros_node, tmp_path):
+def test_taught_demos_follow_the_path_and_lfd_learns(launch_node, ros_node, commander, tmp_path):
     # The driver starts in fast mode: teach() switches it to real time for the demos and back.
     start_cell(launch_node, tmp_path, lfd=True, real_time=False)
     results = []
-    bags = teach.teach(ros_node, 'down_b', 2, seed=7, on_demo=lambda *a: results.append(a))
+    bags = teach.teach(commander, 'down_b', 2, seed=7, on_demo=lambda *a: results.append(a))
     assert driver_real_time(ros_node) is False
     assert len(bags) == 2 and len(set(bags)) == 2
     positions, quaternions = cell.skill_paths()['down_b']
@@ -118,8 +127,8 @@ def test_operator_survives_many_demo_requests(launch_node, ros_node, tmp_path):
     assert driver.alive()
 
 
-def test_teach_names_the_missing_node(ros_node):
+def test_teach_names_the_missing_node(commander):
     with pytest.raises(teach.TeachError, match='driver'):
-        teach.teach(ros_node, 'up_b', 1, discovery_timeout=1.0)
+        teach.teach(commander, 'up_b', 1, discovery_timeout=1.0)
     with pytest.raises(ValueError, match='unknown skill path'):
-        teach.teach(ros_node, 'somewhere', 1)
+        teach.teach(commander, 'somewhere', 1)

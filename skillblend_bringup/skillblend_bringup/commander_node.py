@@ -1,23 +1,35 @@
-"""SkillCommander: a blocking Python API over the skillblend ROS interfaces.
+"""SkillCommander: the one Python client of the skillblend ROS interfaces.
 
-Modelled on nav2_simple_commander's BasicNavigator: a ``Node`` whose methods send a request,
-spin until the answer arrives (or a timeout) and return it. Used by the ``skillblend`` command,
-the demo pipeline and the teaching routine.
+Modelled on nav2_simple_commander's BasicNavigator: a ``Node`` whose service methods send a
+request, spin until the answer arrives (or a timeout) and return it, and whose trajectory
+execution is an action that can also run without blocking::
+
+    commander.start_execution(trajectory)
+    while not commander.is_task_complete():
+        print(commander.feedback().progress)
+    if commander.result() is TaskResult.SUCCEEDED: ...
+
+Used by the ``skillblend`` command, the reference study and the teaching routine. Every call
+that needs a node says which one is missing and how to start it (:class:`NodeNotRunningError`).
 """
+import enum
 import time
 
 import numpy as np
 import rclpy
 from action_msgs.msg import GoalStatus
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.action import ActionClient
 from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from skillblend_driver import ur5e
+from skillblend_driver.conversions import arrays_to_joint_trajectory, duration_to_seconds
+from skillblend_driver.minimum_jerk import minimum_jerk_move
 from skillblend_msgs.action import ExecuteTrajectory
 from skillblend_msgs.srv import (
     GenerateSkill,
@@ -27,6 +39,7 @@ from skillblend_msgs.srv import (
     SetGripper,
     StartRecording,
     StopRecording,
+    TeachDemo,
 )
 
 #: service/action name -> (type, the node that serves it, how to start that node)
@@ -42,18 +55,44 @@ INTERFACES = {
     '/driver/set_gripper': (SetGripper, 'driver', 'ros2 run skillblend_driver driver'),
     '/driver/reset_sim': (Trigger, 'driver', 'ros2 run skillblend_driver driver --ros-args -p backend:=sim'),
     '/driver/set_parameters': (SetParameters, 'driver', 'ros2 run skillblend_driver driver'),
+    '/driver/get_parameters': (GetParameters, 'driver', 'ros2 run skillblend_driver driver'),
+    '/operator/teach_demo': (TeachDemo, 'operator', 'ros2 run skillblend_sim operator'),
 }
+EXECUTE_ACTION = '/driver/execute_trajectory'
+#: [s] a positioning move is skipped when every joint is already this close [rad]
+AT_GOAL = 2e-3
 
 
-class NodeNotRunningError(RuntimeError):
+class CommanderError(RuntimeError):
+    """A call through the commander failed; the message says which interface and why."""
+
+
+class NodeNotRunningError(CommanderError):
     """A skillblend node that a call needs is not reachable."""
 
 
+class CallFailedError(CommanderError):
+    """A service answered ``success: false`` (the message carries its reason)."""
+
+
+class TaskResult(enum.Enum):
+    """Outcome of the trajectory execution started by :meth:`SkillCommander.start_execution`."""
+
+    UNKNOWN = 0      # no execution yet, or still running
+    SUCCEEDED = 1
+    CANCELED = 2
+    FAILED = 3       # aborted by the driver (its message says why) or rejected
+
+
 class SkillCommander(Node):
-    """Blocking client of the skillblend nodes.
+    """Client of the skillblend nodes: blocking service calls, blocking or pollable execution.
+
+    Spin it only through its own methods (they spin it while waiting); it is not thread-safe.
 
     Parameters
     ----------
+    node_name : str
+        ROS name of the client node.
     discovery_timeout : float
         [s] how long to wait for a service or action server to appear.
     """
@@ -62,9 +101,14 @@ class SkillCommander(Node):
         super().__init__(node_name)
         self.discovery_timeout = discovery_timeout
         self._service_clients = {}
-        self._execute = ActionClient(self, ExecuteTrajectory, '/driver/execute_trajectory')
+        self._execute = ActionClient(self, ExecuteTrajectory, EXECUTE_ACTION)
         self._joint_state = None
         self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos_profile_sensor_data)
+        self._goal_handle = None
+        self._result_future = None
+        self._feedback = None
+        self._status = None
+        self._result = None
 
     # --- generic plumbing
     def _on_joint_state(self, msg):
@@ -79,15 +123,35 @@ class SkillCommander(Node):
     def _not_running(self, name):
         _, node, how = INTERFACES.get(name, (None, name.strip('/').split('/')[0], ''))
         return NodeNotRunningError(f'the {node} node is not running ({name} not found within '
-                              f'{self.discovery_timeout:g} s): start it with `skillblend up`'
-                              + (f' or `{how}`' if how else ''))
+                                   f'{self.discovery_timeout:g} s): start it with `skillblend up`'
+                                   + (f' or `{how}`' if how else ''))
 
-    def call(self, name, request, timeout=60.0, attempts=1):
-        """Call service ``name`` and return the response; NodeNotRunningError / TimeoutError otherwise.
+    def call(self, name, request, timeout=60.0, attempts=1, check=False):
+        """Call service ``name`` and return its response.
 
-        ``attempts`` > 1 (idempotent requests only) splits ``timeout`` and asks again when no answer
-        came: a server that has just appeared can drop its first response, since Fast DDS may not
-        have matched the way back yet ("failed to send response (timeout)" in the server's log).
+        Parameters
+        ----------
+        name : str
+            A key of :data:`INTERFACES`, e.g. ``'/lfd/learn_skill'``.
+        request
+            The service request.
+        timeout : float
+            [s] for the answer (after the server was found).
+        attempts : int
+            > 1 for idempotent requests only: splits ``timeout`` and asks again when no answer
+            came, since a server that has just appeared can drop its first response (Fast DDS may
+            not have matched the way back yet: "failed to send response (timeout)").
+        check : bool
+            Raise :class:`CallFailedError` when the response says ``success: false``.
+
+        Raises
+        ------
+        NodeNotRunningError
+            The server did not appear within ``discovery_timeout``.
+        TimeoutError
+            No answer within ``timeout``.
+        CallFailedError
+            With ``check``, for a ``success: false`` answer.
         """
         client = self._client(name)
         if not client.wait_for_service(timeout_sec=self.discovery_timeout):
@@ -96,7 +160,10 @@ class SkillCommander(Node):
             future = client.call_async(request)
             rclpy.spin_until_future_complete(self, future, timeout_sec=timeout / attempts)
             if future.done():
-                return future.result()
+                response = future.result()
+                if check and not response.success:
+                    raise CallFailedError(f'{name} failed: {response.message}')
+                return response
             client.remove_pending_request(future)
         raise TimeoutError(f'{name} did not answer within {timeout:g} s'
                            + (f' ({attempts} attempts)' if attempts > 1 else ''))
@@ -108,26 +175,46 @@ class SkillCommander(Node):
             rclpy.spin_once(self, timeout_sec=0.05)
         return predicate()
 
+    def sleep(self, duration):
+        """Spin (callbacks keep running) for ``duration`` [s] of wall-clock time."""
+        end = time.monotonic() + duration
+        while time.monotonic() < end:
+            rclpy.spin_once(self, timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
+
     def available(self, name):
+        """True when service ``name`` appears within ``discovery_timeout``."""
         return self._client(name).wait_for_service(timeout_sec=self.discovery_timeout)
 
     # --- lfd
     def learn(self, skill, method, demos, space='joint', n_basis=0, n_components=0, trim_idle=True, timeout=300.0):
+        """Learn ``skill`` by ``method`` ('dmp' | 'gmr') from demo bags (paths inside the lfd ``data_dir``).
+
+        ``space`` is 'joint' or 'cartesian'; ``n_basis`` / ``n_components`` 0 = the node's default;
+        ``trim_idle`` drops the demos' idle start and end. Returns the LearnSkill response.
+        """
         req = LearnSkill.Request(skill=skill, method=method, demos=[str(d) for d in demos], space=space,
                                  n_basis=n_basis, n_components=n_components, trim_idle=trim_idle)
         return self.call('/lfd/learn_skill', req, timeout)
 
     def generate(self, skill, method, start=(), goal=(), duration=0.0, dt=0.0, timeout=60.0):
+        """Generate a learned skill: optional ``start`` / ``goal`` [rad] (6,), ``duration`` [s] and ``dt`` [s]
+        (0 = as learned). Returns the GenerateSkill response (trajectory, Σ(t) for GMR).
+        """
         req = GenerateSkill.Request(skill=skill, method=method, start=[float(x) for x in start],
                                     goal=[float(x) for x in goal], duration=float(duration), dt=float(dt))
         return self.call('/lfd/generate_skill', req, timeout)
 
     def list_skills(self):
+        """The skill library's contents, a list of skillblend_msgs/SkillInfo."""
         return list(self.call('/lfd/list_skills', ListSkills.Request(), 10.0).skills)
 
     # --- blend
     def sequence(self, steps, start_configuration, end_configuration=(), options=None, execute=False,
                  timeout=600.0):
+        """Blend ``steps`` (SkillStep messages) from ``start_configuration`` [rad] (6,), optionally to
+        ``end_configuration``, with BlendOptions ``options``; ``execute`` runs the plan on the driver.
+        Returns the SequenceSkills response (trajectory, metrics blended and plain).
+        """
         req = SequenceSkills.Request()
         req.steps = list(steps)
         req.start_configuration = [float(x) for x in start_configuration]
@@ -137,18 +224,28 @@ class SkillCommander(Node):
         req.execute = bool(execute)
         return self.call('/blend/sequence_skills', req, timeout)
 
-    # --- recorder, admittance
-    def start_recording(self, skill, demo_id):
-        return self.call('/recorder/start', StartRecording.Request(skill=skill, demo_id=str(demo_id)), 10.0)
+    # --- recorder, admittance, operator
+    def start_recording(self, skill, demo_id=''):
+        """Start a demo bag of ``skill`` (``demo_id`` '' = next free number); raises CallFailedError."""
+        return self.call('/recorder/start', StartRecording.Request(skill=skill, demo_id=str(demo_id)), 10.0,
+                         check=True)
 
     def stop_recording(self):
+        """Close the demo bag; the response carries ``bag_path`` (``success`` false says why)."""
         return self.call('/recorder/stop', StopRecording.Request(), 30.0)
 
     def enable_admittance(self, enable):
+        """Turn hand guiding on or off (on also zeroes the F/T bias); returns the SetBool response."""
         return self.call('/admittance/enable', SetBool.Request(data=bool(enable)), 10.0, attempts=3)
+
+    def teach_demo(self, path, seed=0, speed_scale=0.0, variation=True, timeout=120.0):
+        """Sim only: the simulated operator guides the flange along ``path``; raises CallFailedError."""
+        req = TeachDemo.Request(path=path, seed=int(seed), speed_scale=float(speed_scale), variation=bool(variation))
+        return self.call('/operator/teach_demo', req, timeout, check=True)
 
     # --- driver
     def stop_robot(self):
+        """Stop the arm (speedStop / servoStop); returns the Trigger response."""
         return self.call('/driver/stop', Trigger.Request(), 10.0, attempts=3)
 
     def reset_sim(self):
@@ -156,20 +253,40 @@ class SkillCommander(Node):
         return self.call('/driver/reset_sim', Trigger.Request(), 12.0, attempts=3)
 
     def set_gripper(self, position):
+        """Move the gripper to ``position`` (opening 0 closed ... 1 open); returns the SetGripper response."""
         return self.call('/driver/set_gripper', SetGripper.Request(position=float(position)), 30.0)
 
     def set_driver_parameters(self, **values):
-        """Set driver parameters at run time, e.g. ``set_driver_parameters(**{'sim.real_time': False})``."""
+        """Set driver parameters at run time, e.g. ``set_driver_parameters(**{'sim.real_time': False})``.
+
+        Raises
+        ------
+        CallFailedError
+            Naming each parameter the driver refused and why.
+        """
         req = SetParameters.Request()
         for name, value in values.items():
             req.parameters.append(Parameter(name=name, value=_parameter_value(value)))
         result = self.call('/driver/set_parameters', req, 10.0, attempts=3)
         failed = [f'{p.name}: {r.reason}' for p, r in zip(req.parameters, result.results) if not r.successful]
         if failed:
-            raise RuntimeError('driver refused parameters: ' + '; '.join(failed))
+            raise CallFailedError('driver refused parameters: ' + '; '.join(failed))
+
+    def driver_parameters(self, *names):
+        """Current values of driver parameters, ``{name: value}`` (an unknown name is missing)."""
+        values = self.call('/driver/get_parameters', GetParameters.Request(names=list(names)), 10.0,
+                           attempts=3).values
+        return {n: parameter_value_to_python(v) for n, v in zip(names, values)
+                if v.type != ParameterType.PARAMETER_NOT_SET}
 
     def joint_positions(self, timeout=5.0):
-        """Latest /joint_states positions in UR joint order [rad], shape (6,)."""
+        """Latest /joint_states positions in UR joint order [rad], shape (6,).
+
+        Raises
+        ------
+        NodeNotRunningError
+            No joint state within ``timeout`` [s].
+        """
         deadline = time.monotonic() + timeout
         self._joint_state = None
         while self._joint_state is None and time.monotonic() < deadline:
@@ -181,37 +298,122 @@ class SkillCommander(Node):
         return np.array([self._joint_state.position[index[n]] for n in ur5e.JOINT_NAMES])
 
     def wait_for_driver(self, timeout=None):
-        """True once /driver/execute_trajectory is offered (within ``timeout`` [s])."""
+        """True once /driver/execute_trajectory is offered (within ``timeout`` [s], default discovery)."""
         return self._execute.wait_for_server(timeout_sec=timeout if timeout is not None else self.discovery_timeout)
 
-    def execute(self, trajectory, timeout=None, feedback=None):
-        """Execute a JointTrajectory through /driver/execute_trajectory; return the action result.
+    # --- trajectory execution (an action: pollable, as nav2_simple_commander's tasks)
+    def start_execution(self, trajectory, on_feedback=None):
+        """Send a JointTrajectory to /driver/execute_trajectory and return without waiting for it.
 
-        ``timeout`` [s] defaults to the trajectory duration + 30 s. ``feedback`` is called with
-        each feedback message.
+        Poll :meth:`is_task_complete`, read :meth:`feedback`, :meth:`cancel` it, then take
+        :meth:`result` / :meth:`result_message`. ``on_feedback`` is also called with each feedback
+        message. One execution at a time.
+
+        Returns
+        -------
+        bool
+            True when the driver accepted the goal; False when it rejected it (:meth:`result` is
+            then FAILED).
+
+        Raises
+        ------
+        NodeNotRunningError
+            No driver within ``discovery_timeout``.
         """
         if not self.wait_for_driver():
-            raise NodeNotRunningError('the driver node is not running (/driver/execute_trajectory not found): '
-                                 'start it with `skillblend up` or `ros2 run skillblend_driver driver`')
-        goal = ExecuteTrajectory.Goal(trajectory=trajectory)
-        send = self._execute.send_goal_async(goal, feedback_callback=(lambda m: feedback(m.feedback))
-                                             if feedback else None)
+            raise NodeNotRunningError(f'the driver node is not running ({EXECUTE_ACTION} not found): '
+                                      'start it with `skillblend up` or `ros2 run skillblend_driver driver`')
+        self._goal_handle, self._result_future, self._feedback = None, None, None
+        self._status, self._result = None, None
+
+        def feedback(message):
+            self._feedback = message.feedback
+            if on_feedback is not None:
+                on_feedback(message.feedback)
+
+        send = self._execute.send_goal_async(ExecuteTrajectory.Goal(trajectory=trajectory),
+                                             feedback_callback=feedback)
         rclpy.spin_until_future_complete(self, send, timeout_sec=10.0)
-        handle = send.result()
+        handle = send.result() if send.done() else None
         if handle is None or not handle.accepted:
-            raise RuntimeError('the driver rejected the trajectory goal')
+            self._status = GoalStatus.STATUS_ABORTED
+            self._result = ExecuteTrajectory.Result(success=False, message='the driver rejected the trajectory goal'
+                                                    if handle is not None else 'the driver did not answer the goal')
+            return False
+        self._goal_handle = handle
+        self._result_future = handle.get_result_async()
+        return True
+
+    def is_task_complete(self, timeout=0.1):
+        """Spin up to ``timeout`` [s]; True once the execution ended (or none is running)."""
+        if self._result_future is None:
+            return True
+        rclpy.spin_until_future_complete(self, self._result_future, timeout_sec=timeout)
+        if not self._result_future.done():
+            return False
+        wrapped = self._result_future.result()
+        self._status, self._result = wrapped.status, wrapped.result
+        return True
+
+    def feedback(self):
+        """The latest ExecuteTrajectory feedback (progress [1], tracking error [rad]), or None."""
+        return self._feedback
+
+    def cancel(self, timeout=5.0):
+        """Ask the driver to stop the running execution; True when the cancel was accepted."""
+        if self._goal_handle is None or self.is_task_complete(0.0):
+            return False
+        future = self._goal_handle.cancel_goal_async()
+        rclpy.spin_until_future_complete(self, future, timeout_sec=timeout)
+        return future.done() and len(future.result().goals_canceling) > 0
+
+    def result(self):
+        """The :class:`TaskResult` of the last execution (UNKNOWN while running)."""
+        return {GoalStatus.STATUS_SUCCEEDED: TaskResult.SUCCEEDED if self._result is not None
+                and self._result.success else TaskResult.FAILED,
+                GoalStatus.STATUS_CANCELED: TaskResult.CANCELED,
+                GoalStatus.STATUS_ABORTED: TaskResult.FAILED}.get(self._status, TaskResult.UNKNOWN)
+
+    def result_message(self):
+        """The driver's ExecuteTrajectory result of the last execution (message, tracking, executed), or None."""
+        return self._result
+
+    def execute(self, trajectory, timeout=None, feedback=None):
+        """Execute a JointTrajectory and wait for it; return the action result.
+
+        ``timeout`` [s] defaults to the trajectory duration + 30 s; past it the goal is cancelled
+        and TimeoutError raised. ``feedback`` is called with each feedback message. A rejected,
+        aborted or cancelled execution returns a result with ``success`` false and the reason.
+        """
         if timeout is None:
             last = trajectory.points[-1].time_from_start if trajectory.points else None
-            timeout = (last.sec + last.nanosec * 1e-9 if last else 0.0) + 30.0
-        result_future = handle.get_result_async()
-        rclpy.spin_until_future_complete(self, result_future, timeout_sec=timeout)
-        if not result_future.done():
-            handle.cancel_goal_async()
-            raise TimeoutError(f'trajectory execution did not finish within {timeout:g} s (cancelled)')
-        wrapped = result_future.result()
-        if wrapped.status not in (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED):
-            wrapped.result.success = False
-        return wrapped.result
+            timeout = (duration_to_seconds(last) if last is not None else 0.0) + 30.0
+        self.start_execution(trajectory, feedback)
+        deadline = time.monotonic() + timeout
+        while not self.is_task_complete(min(0.5, max(0.0, deadline - time.monotonic()))):
+            if time.monotonic() >= deadline:
+                self.cancel()
+                raise TimeoutError(f'trajectory execution did not finish within {timeout:g} s (cancelled)')
+        result = self._result
+        if self.result() is not TaskResult.SUCCEEDED:
+            result.success = False
+        return result
+
+    def move_to(self, q_goal, velocity_scale=0.3, acceleration_scale=0.3):
+        """Rest-to-rest minimum-jerk joint move from the current state to ``q_goal`` [rad] (6,).
+
+        Skipped when every joint is within :data:`AT_GOAL`. Returns the action result, or None
+        when skipped; raises CallFailedError when the move fails.
+        """
+        q_now = self.joint_positions()
+        if np.abs(q_now - np.asarray(q_goal, float)).max() < AT_GOAL:
+            return None
+        t, q, qd, qdd = minimum_jerk_move(q_now, q_goal, velocity_scale=velocity_scale,
+                                          acceleration_scale=acceleration_scale)
+        result = self.execute(arrays_to_joint_trajectory(t, q, qd, qdd))
+        if not result.success:
+            raise CallFailedError(f'the move to {np.round(q_goal, 3).tolist()} failed: {result.message}')
+        return result
 
 
 def open_commander(node_name='skillblend_commander', discovery_timeout=5.0):
@@ -221,6 +423,7 @@ def open_commander(node_name='skillblend_commander', discovery_timeout=5.0):
 
 
 def close_commander(commander):
+    """Destroy the commander and shut rclpy down (the counterpart of :func:`open_commander`)."""
     commander.destroy_node()
     rclpy.try_shutdown()
 
