@@ -1,14 +1,48 @@
 """Robotiq 2F-85 on a UR arm through the Robotiq URCap's ASCII socket server (port 63352).
 
 Protocol: one command per line, ``SET <VAR> <n>`` answered by ``ack``, ``GET <VAR>`` answered by
-``<VAR> <n>``. Variables: ACT (activate), GTO (go to), POS (0 open ... 255 closed), SPE, FOR
-(0 ... 255), STA (3 = activated), OBJ (1 or 2 = object detected while moving or at rest).
-Every exchange has a timeout, so an unanswering gripper gives a clear error instead of a hang.
+``<VAR> <n>``, in order, one answer per command. Variables (Robotiq 2F-85 manual, section 4):
+ACT (activation request), ATR (automatic release), GTO (go to), POS (requested on SET, MEASURED
+on GET: 0 open ... 255 closed), PRE (echo of the requested position), SPE, FOR (0 ... 255), STA
+(0 reset, 1 activating, 3 activated), OBJ (0 moving, 1 stopped on an object while opening, 2 while
+closing, 3 at the requested position), FLT (fault code, see :data:`FAULTS`).
+
+Safety of the exchange (the driver calls the client from several executor threads):
+
+- One lock around every exchange and around multi-command operations (a move's four SETs, the
+  activation, a status read), so answers can never be crossed between threads.
+- An exchange that times out leaves the stream out of step (the late answer would be read as the
+  answer to the next command), so the connection is dropped; the next command opens a fresh one.
+  Bytes that arrive unasked before a command are discarded (drained), never taken as its answer.
+- A dropped connection (EOF, reset, broken pipe) is reopened: once at once for the command that
+  found it (SET and GET are idempotent, so it is resent), then with exponential backoff; during
+  the backoff a command fails at once with the time of the next attempt instead of blocking.
 """
+import dataclasses
+import select
 import socket
+import threading
 import time
 
 PORT = 63352
+
+#: gFLT codes of the 2F-85 manual (4.7.2) -> what they mean.
+FAULTS = {
+    0x05: 'action delayed: the activation must complete first',
+    0x06: 'action delayed: the mode change must complete first',
+    0x07: 'the activation bit must be set before an action',
+    0x08: 'maximum operating temperature exceeded (>= 85 C): wait for the gripper to cool down',
+    0x09: 'no communication for at least 1 s',
+    0x0A: 'under the minimum operating voltage',
+    0x0B: 'automatic release in progress',
+    0x0C: 'internal fault: contact Robotiq support',
+    0x0D: 'activation fault: check that nothing interferes with the fingers',
+    0x0E: 'overcurrent triggered',
+    0x0F: 'automatic release completed',
+}
+
+#: OBJ values: fingers stopped on an object while opening / closing.
+_OBJECT_CODES = (1, 2)
 
 
 def position_to_register(position):
@@ -23,8 +57,44 @@ def register_to_position(value):
     return 1.0 - min(max(int(value), 0), 255) / 255.0
 
 
+def fault_text(code):
+    """'' for no fault (0), else ``'FLT 0x0D: activation fault ...'``."""
+    code = int(code)
+    if code == 0:
+        return ''
+    return f'FLT 0x{code:02X}: {FAULTS.get(code, "unknown fault code")}'
+
+
+@dataclasses.dataclass
+class GripperStatus:
+    """What the gripper reports (one locked read of STA, POS, PRE, OBJ, FLT).
+
+    Attributes
+    ----------
+    position : float
+        MEASURED opening, 0 closed ... 1 open (from POS).
+    requested : float
+        The requested opening the gripper acknowledged, 0 ... 1 (from PRE).
+    object_detected : bool
+        The fingers stopped on an object (OBJ 1 or 2).
+    moving : bool
+        The fingers are moving towards the request (OBJ 0).
+    activated : bool
+        Activation completed (STA 3).
+    fault : str
+        '' when FLT is 0, else the fault code and its meaning (:func:`fault_text`).
+    """
+
+    position: float
+    requested: float
+    object_detected: bool
+    moving: bool
+    activated: bool
+    fault: str
+
+
 class RobotiqGripper:
-    """Client of the URCap gripper server.
+    """Client of the URCap gripper server; thread-safe (see the module docstring).
 
     Parameters
     ----------
@@ -36,51 +106,122 @@ class RobotiqGripper:
         Per-exchange timeout [s] (connect, each command).
     speed, force : int
         0 ... 255 register values used for moves.
+    reconnect_backoff : (float, float)
+        First and longest wait [s] between reconnection attempts (doubling in between).
+    clock, sleep : callable
+        Monotonic time [s] and sleep; injectable for tests.
     """
 
-    def __init__(self, host, port=PORT, timeout=1.0, speed=255, force=100):
+    def __init__(self, host, port=PORT, timeout=1.0, speed=255, force=100, reconnect_backoff=(0.5, 8.0),
+                 clock=time.monotonic, sleep=time.sleep):
         self.host, self.port, self.timeout = host, int(port), float(timeout)
         self.speed, self.force = int(speed), int(force)
+        self.backoff_first, self.backoff_max = (float(b) for b in reconnect_backoff)
+        self._clock, self._sleep = clock, sleep
+        self._lock = threading.RLock()
         self._sock = None
         self._buffer = b''
+        self._wanted = False          # connect() called and not disconnect(): reconnect when dropped
+        self._backoff = self.backoff_first
+        self._next_attempt = None     # clock time of the next reconnection attempt (None: at once)
+        self.last_error = ''
 
     @property
     def connected(self):
         return self._sock is not None
 
+    # -- connection ---------------------------------------------------------------------------
     def connect(self):
         """Open the socket; raise ConnectionError with the address on failure or timeout."""
-        try:
-            self._sock = socket.create_connection((self.host, self.port), timeout=self.timeout)
-        except OSError as exc:
-            raise ConnectionError(f'Robotiq gripper server at {self.host}:{self.port} unreachable '
-                                  f'within {self.timeout} s: {exc}') from exc
-        self._sock.settimeout(self.timeout)
-        self._buffer = b''
+        with self._lock:
+            self._wanted = True
+            self._open()
 
     def disconnect(self):
-        if self._sock is not None:
+        """Close the socket; no reconnection until :meth:`connect`."""
+        with self._lock:
+            self._wanted = False
+            self._close()
+
+    def _open(self):
+        self._close()
+        try:
+            sock = socket.create_connection((self.host, self.port), timeout=self.timeout)
+        except OSError as exc:
+            self._next_attempt = self._clock() + self._backoff
+            self._backoff = min(2.0 * self._backoff, self.backoff_max)
+            self.last_error = (f'Robotiq gripper server at {self.host}:{self.port} unreachable within '
+                               f'{self.timeout} s: {exc}')
+            raise ConnectionError(self.last_error) from exc
+        sock.settimeout(self.timeout)
+        self._sock, self._buffer = sock, b''
+        self._backoff, self._next_attempt = self.backoff_first, None
+
+    def _close(self):
+        sock, self._sock, self._buffer = self._sock, None, b''
+        if sock is not None:
             try:
-                self._sock.close()
-            finally:
-                self._sock = None
+                sock.close()
+            except OSError:
+                pass
+
+    def _ensure_open(self):
+        if self._sock is not None:
+            return
+        if not self._wanted:
+            raise ConnectionError('Robotiq gripper is not connected (call connect())')
+        if self._next_attempt is not None and self._clock() < self._next_attempt:
+            wait = self._next_attempt - self._clock()
+            raise ConnectionError(f'Robotiq gripper at {self.host}:{self.port} is disconnected '
+                                  f'({self.last_error}); next reconnection attempt in {wait:.2f} s')
+        self._open()
+
+    # -- one exchange ---------------------------------------------------------------------------
+    def _drain(self):
+        """Discard bytes nobody asked for (they can only be answers to an earlier command)."""
+        while True:
+            readable, _, _ = select.select([self._sock], [], [], 0.0)
+            if not readable:
+                break
+            chunk = self._sock.recv(4096)
+            if not chunk:
+                raise ConnectionResetError('connection closed by the gripper server')
+        self._buffer = b''
+
+    def _send_and_read(self, command):
+        self._drain()
+        self._sock.sendall(command.encode('ascii') + b'\n')
+        while b'\n' not in self._buffer:
+            chunk = self._sock.recv(1024)
+            if not chunk:
+                raise ConnectionResetError('connection closed by the gripper server')
+            self._buffer += chunk
+        line, self._buffer = self._buffer.split(b'\n', 1)
+        if self._buffer.strip():
+            # More than one answer to one command: the stream is out of step.
+            self._close()
+            raise RuntimeError(f'Robotiq gripper sent extra data after answering {command!r}: '
+                               f'{self._buffer!r}; connection reset')
+        return line.decode('ascii', errors='replace').strip()
 
     def _exchange(self, command):
-        if self._sock is None:
-            raise ConnectionError('Robotiq gripper is not connected')
-        try:
-            self._sock.sendall(command.encode('ascii') + b'\n')
-            while b'\n' not in self._buffer:
-                chunk = self._sock.recv(1024)
-                if not chunk:
-                    self.disconnect()
-                    raise ConnectionError(f'Robotiq gripper at {self.host}:{self.port} closed the connection')
-                self._buffer += chunk
-        except TimeoutError as exc:
-            raise TimeoutError(f'Robotiq gripper at {self.host}:{self.port} did not answer {command!r} '
-                               f'within {self.timeout} s') from exc
-        line, self._buffer = self._buffer.split(b'\n', 1)
-        return line.decode('ascii', errors='replace').strip()
+        with self._lock:
+            for attempt in (0, 1):
+                self._ensure_open()
+                try:
+                    return self._send_and_read(command)
+                except TimeoutError as exc:
+                    # The answer may still come: never read it as the next command's answer.
+                    self._close()
+                    self.last_error = (f'Robotiq gripper at {self.host}:{self.port} did not answer '
+                                       f'{command!r} within {self.timeout} s')
+                    raise TimeoutError(self.last_error + ' (connection reset)') from exc
+                except OSError as exc:  # EOF, reset, broken pipe: reopen once, at once
+                    self._close()
+                    self.last_error = f'connection to {self.host}:{self.port} lost: {exc}'
+                    if attempt == 1:
+                        raise ConnectionError(f'Robotiq gripper: {self.last_error}') from exc
+            raise AssertionError('unreachable')
 
     def set(self, variable, value):
         """``SET <variable> <value>``; raise RuntimeError unless the answer is ``ack``."""
@@ -89,37 +230,87 @@ class RobotiqGripper:
             raise RuntimeError(f'Robotiq gripper refused SET {variable} {value}: answered {answer!r}')
 
     def get(self, variable):
-        """``GET <variable>`` -> int; raise RuntimeError on a malformed answer."""
+        """``GET <variable>`` -> int; raise RuntimeError on a malformed answer.
+
+        Values are decimal; FLT may come as two hexadecimal digits (``FLT 0D``), which are read as such.
+        """
         answer = self._exchange(f'GET {variable}')
         parts = answer.split()
-        if len(parts) != 2 or parts[0] != variable or not parts[1].lstrip('-').isdigit():
-            raise RuntimeError(f'Robotiq gripper answered {answer!r} to GET {variable}')
-        return int(parts[1])
+        if len(parts) == 2 and parts[0] == variable:
+            text = parts[1]
+            try:
+                return int(text)
+            except ValueError:
+                if variable == 'FLT':
+                    try:
+                        return int(text, 16)
+                    except ValueError:
+                        pass
+        raise RuntimeError(f'Robotiq gripper answered {answer!r} to GET {variable}')
 
-    def activate(self, timeout=5.0):
-        """Reset and activate (ACT 0 then 1), then wait until STA reports 3 (activated)."""
-        if self.get('STA') == 3:
-            return
-        self.set('ACT', 0)
-        self.set('ACT', 1)
-        deadline = time.monotonic() + timeout
-        while self.get('STA') != 3:
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'Robotiq gripper did not finish activating within {timeout} s')
-            time.sleep(0.05)
+    # -- operations -----------------------------------------------------------------------------
+    def activate(self, timeout=5.0, poll=0.05):
+        """Reset and activate as Robotiq's ``rq_reset`` / ``rq_activate_and_wait`` do.
+
+        Nothing is sent if the gripper is already activated (STA 3, ACT 1): activating moves the
+        fingers. Otherwise: ``ACT 0`` and ``ATR 0`` (re-sent) until ACT and STA both read 0, then
+        ``ACT 1`` and wait until ACT reads 1 and STA 3. A fault reported meanwhile ends the wait.
+
+        Parameters
+        ----------
+        timeout : float
+            Longest wait [s] for each of the two phases.
+        poll : float
+            Wait between status reads [s].
+
+        Raises
+        ------
+        TimeoutError, RuntimeError
+            Not activated within ``timeout``, or the gripper reported a fault (its meaning given).
+        """
+        with self._lock:
+            if self.get('STA') == 3 and self.get('ACT') == 1:
+                return
+            deadline = self._clock() + timeout
+            while True:
+                self.set('ACT', 0)
+                self.set('ATR', 0)
+                if self.get('ACT') == 0 and self.get('STA') == 0:
+                    break
+                if self._clock() > deadline:
+                    raise TimeoutError(f'Robotiq gripper did not reset (ACT 0, STA 0) within {timeout} s')
+                self._sleep(poll)
+            self.set('ACT', 1)
+            deadline = self._clock() + timeout
+            while not (self.get('ACT') == 1 and self.get('STA') == 3):
+                fault = fault_text(self.get('FLT'))
+                if fault and not fault.startswith('FLT 0x05'):  # 0x05 = activation still running
+                    raise RuntimeError(f'Robotiq gripper activation failed: {fault}')
+                if self._clock() > deadline:
+                    raise TimeoutError(f'Robotiq gripper did not finish activating within {timeout} s')
+                self._sleep(poll)
 
     def move(self, position):
         """Start a move to opening ``position`` (0 closed ... 1 open); returns at once."""
         register = position_to_register(position)
-        self.set('SPE', self.speed)
-        self.set('FOR', self.force)
-        self.set('POS', register)
-        self.set('GTO', 1)
+        with self._lock:
+            self.set('SPE', self.speed)
+            self.set('FOR', self.force)
+            self.set('POS', register)
+            self.set('GTO', 1)
+
+    def status(self):
+        """The measured state, read in one locked sequence; see :class:`GripperStatus`."""
+        with self._lock:
+            sta, pos, pre, obj, flt = (self.get(v) for v in ('STA', 'POS', 'PRE', 'OBJ', 'FLT'))
+        return GripperStatus(position=register_to_position(pos), requested=register_to_position(pre),
+                             object_detected=obj in _OBJECT_CODES, moving=obj == 0, activated=sta == 3,
+                             fault=fault_text(flt))
 
     def position(self):
-        """Current opening, 0 closed ... 1 open."""
+        """Measured opening, 0 closed ... 1 open."""
         return register_to_position(self.get('POS'))
 
     def object_detected(self):
         """True when the fingers stopped on an object (OBJ 1 opening or 2 closing)."""
-        return self.get('OBJ') in (1, 2)
+        return self.get('OBJ') in _OBJECT_CODES
