@@ -15,8 +15,11 @@ admittance:
       max_angular_speed: 0.8   # [rad/s] cap on the commanded angular speed
       force_limit: 150.0       # [N] raw force norm that disables admittance and stops the arm
       torque_limit: 15.0       # [N m] raw torque norm that does the same
-      workspace_min: [-0.9, -0.9, 0.0]   # [m] workspace box, base frame
-      workspace_max: [0.9, 0.9, 1.0]     # [m]
+      workspace_min: [-0.9, -0.9, -0.1]  # [m] workspace box, base frame, for the flange and the tool tip
+      workspace_max: [0.9, 0.9, 1.0]     # [m] (z min: the table top, 0.1 m below the base)
+      workspace_deceleration: 0.4        # [m/s^2] braking so as to stop AT a face (v^2 / 2a);
+                                         # at most the driver's twist.acceleration (0.5)
+      tcp_offset: [0.0, 0.0, 0.236]      # [m] tool tip in the flange frame (the peg tip)
     filter:
       dead_band_force: 2.5     # [N] dead band d
       dead_band_torque: 0.05   # [N m]
@@ -32,3 +35,6 @@ admittance:
                                # so a sim slower than real time stays consistent); 0 = measured intervals
       max_dt: 0.02             # [s] longest step with measured intervals (gaps are clamped)
       pose_timeout: 0.5        # [s] enable needs /wrench and /tcp_pose newer than this
+      enable_twist_service: /driver/enable_twist  # std_srvs/SetBool the driver obeys /cmd_twist by;
+                                                  # '' = no handshake (a twist consumer without a gate)
+      enable_twist_timeout: 2.0                   # [s] enable waits this long for it to appear and answer

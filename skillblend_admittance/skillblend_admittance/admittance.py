@@ -61,8 +61,13 @@ class AdmittanceParams:
     torque_limit : float
         Raw torque norm [N m] above which admittance faults.
     workspace_min, workspace_max : ndarray, shape (3,)
-        Box [m] in the base frame the flange may not leave: velocity components pointing
-        further out of the box are zeroed once the flange is outside it.
+        Box [m] in the base frame that neither the flange nor the tool tip may leave.
+    workspace_deceleration : float
+        a [m/s²] of the braking at the box: towards a face at distance d the speed is kept at
+        most sqrt(2 a d), so the point stops AT the face (stopping distance v²/2a). Keep it at or
+        below the driver's twist acceleration, or the arm cannot brake as commanded.
+    tcp_offset : ndarray, shape (3,)
+        Tool tip in the flange frame [m] (the peg tip is 0.236 m along the flange z-axis).
     """
 
     stiffness_p: float = 10.0
@@ -71,17 +76,19 @@ class AdmittanceParams:
     stiffness_o: float = 0.1
     damping_o: float = 0.5
     rise_time_o: float = 0.9
-    use_spring: bool = True
+    use_spring: bool = False
     max_linear_speed: float = 0.25
     max_angular_speed: float = 0.8
     force_limit: float = 150.0
     torque_limit: float = 15.0
-    workspace_min: np.ndarray = dataclasses.field(default_factory=lambda: np.array([-0.9, -0.9, 0.0]))
+    workspace_min: np.ndarray = dataclasses.field(default_factory=lambda: np.array([-0.9, -0.9, -0.1]))
     workspace_max: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.9, 0.9, 1.0]))
+    workspace_deceleration: float = 0.4
+    tcp_offset: np.ndarray = dataclasses.field(default_factory=lambda: np.array([0.0, 0.0, 0.236]))
 
     def __post_init__(self):
         for name in ('damping_p', 'rise_time_p', 'damping_o', 'rise_time_o', 'max_linear_speed',
-                     'max_angular_speed', 'force_limit', 'torque_limit'):
+                     'max_angular_speed', 'force_limit', 'torque_limit', 'workspace_deceleration'):
             value = float(getattr(self, name))
             if not np.isfinite(value) or value <= 0.0:
                 raise ValueError(f'admittance parameter {name} must be positive and finite, got {value}')
@@ -91,6 +98,9 @@ class AdmittanceParams:
                 raise ValueError(f'admittance parameter {name} must be positive (it sets the mass), got {value}')
         self.workspace_min = np.asarray(self.workspace_min, dtype=float).reshape(3)
         self.workspace_max = np.asarray(self.workspace_max, dtype=float).reshape(3)
+        self.tcp_offset = np.asarray(self.tcp_offset, dtype=float).reshape(3)
+        if not np.all(np.isfinite(self.tcp_offset)):
+            raise ValueError(f'tcp_offset must be finite, got {self.tcp_offset.tolist()}')
         if np.any(self.workspace_min >= self.workspace_max):
             raise ValueError(f'workspace box min {self.workspace_min.tolist()} must be below max '
                              f'{self.workspace_max.tolist()} on every axis')
@@ -220,34 +230,68 @@ def check_wrench_limits(params, raw_wrench):
     return ''
 
 
-def limit_twist(params, twist, position):
-    """Apply the velocity caps and the workspace box to a twist.
+def box_speed_bounds(params, point):
+    """Per-axis velocity bounds [m/s] that let ``point`` stop at the workspace box faces.
+
+    Parameters
+    ----------
+    point : array_like, shape (3,)
+        [m], base frame.
+
+    Returns
+    -------
+    lower, upper : ndarray, shape (3,)
+        ``-sqrt(2 a (p - min))`` and ``sqrt(2 a (max - p))`` (0 towards a face already passed).
+    """
+    point = np.asarray(point, dtype=float).reshape(3)
+    two_a = 2.0 * params.workspace_deceleration
+    upper = np.sqrt(two_a * np.clip(params.workspace_max - point, 0.0, None))
+    lower = -np.sqrt(two_a * np.clip(point - params.workspace_min, 0.0, None))
+    return lower, upper
+
+
+def limit_twist(params, twist, position, quaternion):
+    """Apply the velocity caps, then the workspace box (braking) for the flange and the tool tip.
+
+    The flange twist moves the tool tip at ``v + ω × r`` with ``r = R tcp_offset``. The linear
+    part is clipped per axis so that both points keep within :func:`box_speed_bounds`; if no
+    linear velocity can do that while turning (the rotation alone would take the tip out faster
+    than it may go), or doing it would exceed the linear cap, the rotation is stopped as well
+    (with ω = 0 stopping is always allowed).
 
     Parameters
     ----------
     twist : array_like, shape (6,)
-        [m/s, rad/s].
+        Flange twist [m/s, rad/s], base frame.
     position : array_like, shape (3,)
         Current flange position [m] in the base frame.
+    quaternion : array_like, shape (4,)
+        Current flange orientation (x, y, z, w).
 
     Returns
     -------
     ndarray, shape (6,)
-        The twist with its linear/angular parts scaled down to the caps (direction kept) and the
-        linear components that would take an out-of-box flange further out set to zero.
+        The limited twist.
     """
     twist = np.asarray(twist, dtype=float).reshape(6).copy()
     position = np.asarray(position, dtype=float).reshape(3)
-    below = position < params.workspace_min
-    above = position > params.workspace_max
-    v = twist[:3]
-    v[below & (v < 0.0)] = 0.0
-    v[above & (v > 0.0)] = 0.0
     for part, cap in ((slice(0, 3), params.max_linear_speed), (slice(3, 6), params.max_angular_speed)):
         norm = np.linalg.norm(twist[part])
         if norm > cap:
             twist[part] *= cap / norm
-    return twist
+    arm = Rotation.from_quat(quaternion).apply(params.tcp_offset)
+    bounds = [box_speed_bounds(params, position) + (np.zeros(3),),
+              box_speed_bounds(params, position + arm) + (arm,)]
+    for omega in (twist[3:], np.zeros(3)):
+        lower, upper = np.full(3, -np.inf), np.full(3, np.inf)
+        for lo, hi, r in bounds:
+            spin = np.cross(omega, r)
+            lower, upper = np.maximum(lower, lo - spin), np.minimum(upper, hi - spin)
+        if np.all(lower <= upper):
+            v = np.clip(twist[:3], lower, upper)
+            if not np.any(omega) or np.linalg.norm(v) <= params.max_linear_speed * (1.0 + 1e-9):
+                return np.concatenate([v, omega])
+    raise AssertionError('unreachable: with omega = 0 the bounds always contain 0')
 
 
 def trip(state, reason):
@@ -255,7 +299,7 @@ def trip(state, reason):
     return dataclasses.replace(state, velocity=np.zeros(3), angular_velocity=np.zeros(3), fault=reason)
 
 
-def step(params, state, filtered_wrench, raw_wrench, position, dt):
+def step(params, state, filtered_wrench, raw_wrench, position, quaternion, dt):
     """One control cycle with the safety layer: limits check, :func:`update`, :func:`limit_twist`.
 
     The capped twist is written back into the state (anti-windup: the compliant frame never runs
@@ -268,6 +312,8 @@ def step(params, state, filtered_wrench, raw_wrench, position, dt):
         [N, N m], base frame.
     position : array_like, shape (3,)
         Current flange position [m].
+    quaternion : array_like, shape (4,)
+        Current flange orientation (x, y, z, w).
     dt : float
         [s].
 
@@ -284,7 +330,7 @@ def step(params, state, filtered_wrench, raw_wrench, position, dt):
     if reason:
         return trip(state, reason), np.zeros(6)
     state, twist = update(params, state, filtered_wrench, dt)
-    twist = limit_twist(params, twist, position)
+    twist = limit_twist(params, twist, position, quaternion)
     state.velocity = twist[:3].copy()
     state.angular_velocity = twist[3:].copy()
     return state, twist

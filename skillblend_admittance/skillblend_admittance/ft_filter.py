@@ -5,6 +5,12 @@ flange origin: the wrench the environment (a person, the tool's weight) applies 
 
 Order of the stages (:meth:`FtFilter.apply`):
 
+0. A zeroing of the sensor itself (the driver's ``zero_ft_sensor`` while teaching) is followed:
+   the reading then drops within one sample to about zero whatever the load, which a hand cannot
+   do (:func:`sensor_was_zeroed`); the bias is taken again from that reading, so no phantom force
+   equal to the previous reading remains. A false detection re-zeroes at a reading inside the
+   dead band, which the dead band hides.
+
 1. ``w1 = raw - bias - gravity(pose)``. ``bias`` is set on enable (:meth:`FtFilter.zero`) so that
    the compensated reading is zero at the enable pose; ``gravity`` is the tool's weight
    ``m g`` at its centre of gravity ``c`` (flange frame): force ``(0, 0, -m g)`` and torque
@@ -54,6 +60,25 @@ def tool_gravity_wrench(mass, cog, quaternion):
     force = np.array([0.0, 0.0, -float(mass) * GRAVITY])
     arm = Rotation.from_quat(quaternion).apply(np.asarray(cog, dtype=float))
     return np.concatenate([force, np.cross(arm, force)])
+
+
+def sensor_was_zeroed(previous, raw, dead_band_force, dead_band_torque):
+    """True if ``raw`` looks like the first reading after the sensor was zeroed.
+
+    That is: every component of ``raw`` is inside the dead band around zero, and some component
+    changed by more than its dead band since ``previous`` (a step no hand makes in one sample).
+
+    Parameters
+    ----------
+    previous, raw : array_like, shape (6,)
+        Consecutive raw readings [N, N m].
+    dead_band_force, dead_band_torque : float
+        [N], [N m].
+    """
+    previous = np.asarray(previous, dtype=float).reshape(6)
+    raw = np.asarray(raw, dtype=float).reshape(6)
+    band = np.array([dead_band_force] * 3 + [dead_band_torque] * 3)
+    return bool(np.all(np.abs(raw) <= band) and np.any(np.abs(raw - previous) > band))
 
 
 @dataclasses.dataclass
@@ -110,6 +135,9 @@ class FtFilter:
         self.params = params or FtFilterParams()
         self.bias = np.zeros(6)
         self._lowpass = None
+        self._previous = None
+        #: How many sensor zeroings :meth:`apply` followed.
+        self.sensor_zeroings = 0
 
     def gravity(self, quaternion):
         if self.params.tool_mass == 0.0:
@@ -124,9 +152,17 @@ class FtFilter:
         """Set the bias so that ``raw`` at this orientation reads zero; clears the low-pass memory."""
         self.bias = np.asarray(raw, dtype=float).reshape(6) - self.gravity(quaternion)
         self._lowpass = None
+        self._previous = np.asarray(raw, dtype=float).reshape(6).copy()
 
     def apply(self, raw, quaternion, dt):
         """Filtered wrench (6,) [N, N m] for one raw sample taken ``dt`` [s] after the previous one."""
+        raw = np.asarray(raw, dtype=float).reshape(6)
+        p = self.params
+        if self._previous is not None and sensor_was_zeroed(self._previous, raw, p.dead_band_force,
+                                                            p.dead_band_torque):
+            self.zero(raw, quaternion)
+            self.sensor_zeroings += 1
+        self._previous = raw.copy()
         w = self.compensate(raw, quaternion)
         fc = self.params.lowpass_cutoff
         if fc > 0.0:
@@ -136,7 +172,6 @@ class FtFilter:
                 alpha = dt / (1.0 / (2.0 * np.pi * fc) + dt)
                 self._lowpass = self._lowpass + alpha * (w - self._lowpass)
             w = self._lowpass
-        p = self.params
         return np.concatenate([
             dead_band_log(w[:3], p.dead_band_force, p.log_gain_force, p.log_scale_force),
             dead_band_log(w[3:], p.dead_band_torque, p.log_gain_torque, p.log_scale_torque),

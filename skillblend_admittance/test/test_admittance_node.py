@@ -1,5 +1,5 @@
 """The admittance node as a real process: filtered wrench, twist from the law, bias on enable,
-force-limit trip, disable."""
+force-limit trip, disable, the driver's twist gate (a fake SetBool server here), sensor zeroing."""
 import time
 
 import numpy as np
@@ -18,8 +18,15 @@ Q = np.array([-np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0])
 
 
 class FakeDriver:
-    def __init__(self, node):
+    """/wrench and /tcp_pose out, /cmd_twist and /wrench_filtered in, and (``gate``) the driver's
+    /driver/enable_twist, answering ``refuse`` (a reason) or success."""
+
+    def __init__(self, node, gate=True):
         self.node = node
+        self.gate_calls = []   # (data, twists received before the call)
+        self.refuse = ''
+        if gate:
+            self.open_gate()
         self.wrench_pub = node.create_publisher(WrenchStamped, '/wrench', 10)
         self.pose_pub = node.create_publisher(PoseStamped, '/tcp_pose', 10)
         self.twists, self.filtered = [], []
@@ -27,6 +34,22 @@ class FakeDriver:
             conversions.twist_to_array(m)), 100)
         node.create_subscription(WrenchStamped, '/wrench_filtered', lambda m: self.filtered.append(
             conversions.wrench_to_array(m)), 100)
+
+    def open_gate(self):
+        self.node.create_service(SetBool, '/driver/enable_twist', self.on_gate)
+
+    def on_gate(self, request, response):
+        self.gate_calls.append((request.data, len(self.twists)))
+        response.success = not self.refuse
+        response.message = self.refuse or ('twists obeyed' if request.data else 'twists ignored')
+        return response
+
+    def enable(self, client, on=True):
+        """Call /admittance/enable while publishing the resting reading; return the response."""
+        future = client.call_async(SetBool.Request(data=on))
+        while not future.done():
+            self.run(BIAS, 0.05)
+        return future.result()
 
     def run(self, wrench, duration, rate=200.0):
         """Publish pose + wrench at ``rate``; return the number of wrench messages sent."""
@@ -59,6 +82,7 @@ def test_admittance_node_end_to_end(launch_node, ros_node):
     while not future.done():
         drv.run(BIAS, 0.05)
     assert future.result().success, future.result().message
+    assert drv.gate_calls == [(True, 0)]   # the driver was asked before any twist
     # Bias zeroed: the sensor's resting reading gives no motion.
     drv.run(BIAS, 0.5)
     drv.settle()
@@ -97,10 +121,46 @@ def test_admittance_node_end_to_end(launch_node, ros_node):
     drv.settle()
     assert drv.twists[-1][0] > 0
     res = call_service(ros_node, enable, SetBool.Request(data=False))
-    assert res.success
+    assert res.success and drv.gate_calls[-1][0] is False
     drv.settle()
     assert np.all(drv.twists[-1] == 0.0)
     drv.twists.clear()
     drv.run(BIAS + [5.0, 0, 0, 0, 0, 0], 0.3)
     drv.settle()
     assert drv.twists == []
+
+
+def test_enable_needs_the_driver_twist_gate_and_survives_a_sensor_zeroing(launch_node, ros_node):
+    node = launch_node('skillblend_admittance', 'admittance', {'control.enable_twist_timeout': 1.0})
+    enable = ros_node.create_client(SetBool, '/admittance/enable')
+    drv = FakeDriver(ros_node, gate=False)
+    deadline = time.monotonic() + 10
+    while drv.wrench_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        rclpy.spin_once(ros_node, timeout_sec=0.05)
+    drv.run(BIAS, 0.3)
+    res = drv.enable(enable)
+    assert not res.success and '/driver/enable_twist did not appear within 1.0 s' in res.message
+    drv.open_gate()
+    drv.refuse = 'protective stop: clear it on the pendant'
+    res = drv.enable(enable)
+    assert not res.success
+    assert 'the driver refused (/driver/enable_twist): protective stop: clear it on the pendant' in res.message
+    drv.run(BIAS + [10.0, 0, 0, 0, 0, 0], 0.3)
+    drv.settle()
+    assert drv.twists == [] and drv.gate_calls == [(True, 0)]
+    drv.refuse = ''
+    drv.run(BIAS, 0.3)   # at rest again before enabling (the bias is taken from the resting reading)
+    assert drv.enable(enable).success
+    # The driver zeroes the F/T sensor while teaching: from now on it reads 0 at rest. Without
+    # following that, the node would push the arm with the phantom -BIAS.
+    drv.run(BIAS, 0.3)
+    drv.run(np.zeros(6), 0.5)
+    drv.settle()
+    assert np.abs(np.array(drv.filtered)).max() == 0.0 and np.abs(np.array(drv.twists)).max() == 0.0
+    assert 'the F/T sensor was zeroed' in node.output()
+    drv.twists.clear()
+    drv.run(np.array([10.0, 0, 0, 0, 0, 0]), 0.3)   # a push on the zeroed sensor moves the arm
+    drv.settle()
+    assert drv.twists[-1][0] > 0 and np.allclose(np.array(drv.twists)[:, 1:], 0.0)
+    res = call_service(ros_node, enable, SetBool.Request(data=False))
+    assert res.success and drv.gate_calls[-1][0] is False

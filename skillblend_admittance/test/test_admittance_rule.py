@@ -7,6 +7,9 @@ from skillblend_admittance import admittance
 from skillblend_admittance.admittance import AdmittanceParams
 
 DT = 0.002
+UP = np.array([0.0, 0.0, 0.0, 1.0])
+#: Flange z-axis pointing down (base -z), the demos' orientation at B (x, y, z, w).
+DOWN = np.array([-np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0])
 
 
 def run(params, wrench, duration, dt=DT):
@@ -102,25 +105,91 @@ def test_quaternion_integration_unit_norm_and_known_rotation():
 def test_force_limit_trips_and_stays_tripped():
     p = AdmittanceParams(use_spring=False)
     state = admittance.reset()
-    state, twist = admittance.step(p, state, [5, 0, 0, 0, 0, 0], [5, 0, 0, 0, 0, 0], [0.3, 0, 0.4], DT)
+    state, twist = admittance.step(p, state, [5, 0, 0, 0, 0, 0], [5, 0, 0, 0, 0, 0], [0.3, 0, 0.4], UP, DT)
     assert twist[0] > 0
-    state, twist = admittance.step(p, state, [5, 0, 0, 0, 0, 0], [0, 160, 0, 0, 0, 0], [0.3, 0, 0.4], DT)
+    state, twist = admittance.step(p, state, [5, 0, 0, 0, 0, 0], [0, 160, 0, 0, 0, 0], [0.3, 0, 0.4], UP, DT)
     assert 'exceeds the limit 150.0 N' in state.fault
     np.testing.assert_array_equal(twist, 0.0)
-    state, twist = admittance.step(p, state, [5, 0, 0, 0, 0, 0], [5, 0, 0, 0, 0, 0], [0.3, 0, 0.4], DT)
+    state, twist = admittance.step(p, state, [5, 0, 0, 0, 0, 0], [5, 0, 0, 0, 0, 0], [0.3, 0, 0.4], UP, DT)
     np.testing.assert_array_equal(twist, 0.0)
     assert admittance.reset().fault == ''
 
 
 def test_velocity_caps_keep_direction_and_workspace_blocks_outward_motion():
-    p = AdmittanceParams(max_linear_speed=0.1, max_angular_speed=0.2)
-    capped = admittance.limit_twist(p, [0.3, 0.4, 0, 0, 0, 1.0], [0.3, 0, 0.4])
+    p = AdmittanceParams(max_linear_speed=0.1, max_angular_speed=0.2, tcp_offset=[0, 0, 0],
+                         workspace_min=[-0.9, -0.9, 0.0])
+    capped = admittance.limit_twist(p, [0.3, 0.4, 0, 0, 0, 1.0], [0.3, 0, 0.4], UP)
     np.testing.assert_allclose(capped, [0.06, 0.08, 0, 0, 0, 0.2])
     # Outside the box below z = 0 and beyond x max: only motions back inside pass.
-    out = admittance.limit_twist(p, [0.05, 0.02, -0.05, 0, 0, 0], [0.95, 0, -0.01])
+    out = admittance.limit_twist(p, [0.05, 0.02, -0.05, 0, 0, 0], [0.95, 0, -0.01], UP)
     np.testing.assert_allclose(out[:3], [0, 0.02, 0])
-    back = admittance.limit_twist(p, [-0.05, 0, 0.05, 0, 0, 0], [0.95, 0, -0.01])
+    back = admittance.limit_twist(p, [-0.05, 0, 0.05, 0, 0, 0], [0.95, 0, -0.01], UP)
     np.testing.assert_allclose(back[:3], [-0.05, 0, 0.05])
+
+
+def test_box_speed_bounds_are_the_stopping_distance_law():
+    p = AdmittanceParams(workspace_deceleration=0.4, workspace_min=[-1, -1, 0], workspace_max=[1, 1, 1])
+    lower, upper = admittance.box_speed_bounds(p, [0.95, -0.9, 1.2])
+    # v^2 / 2a = d: 0.05 m from x max -> 0.2 m/s; 1.95 m from x min; z beyond its max -> 0.
+    np.testing.assert_allclose(upper, [0.2, np.sqrt(0.8 * 1.9), 0.0])
+    np.testing.assert_allclose(lower, [-np.sqrt(0.8 * 1.95), -np.sqrt(0.8 * 0.1), -np.sqrt(0.8 * 1.2)])
+
+
+def follow(p, position, quaternion, force, duration, arm_acceleration=0.5, dt=DT):
+    """Push with ``force`` [N] through the admittance law; the arm tracks the commanded flange
+    velocity one cycle late with at most ``arm_acceleration`` [m/s^2] (the driver's speedL).
+    Returns the flange positions, shape (n, 3)."""
+    state, v_arm, x = admittance.reset(), np.zeros(3), np.array(position, dtype=float)
+    wrench = np.concatenate([force, np.zeros(3)])
+    path = []
+    for _ in range(int(round(duration / dt))):
+        state, twist = admittance.step(p, state, wrench, wrench, x, quaternion, dt)
+        dv = twist[:3] - v_arm
+        v_arm = v_arm + dv * min(1.0, arm_acceleration * dt / max(np.linalg.norm(dv), 1e-12))
+        x = x + v_arm * dt
+        path.append(x.copy())
+    return np.array(path)
+
+
+def test_flange_pushed_at_full_speed_stops_at_the_box_face_not_after():
+    # At the 0.25 m/s cap, an arm braking at 0.5 m/s^2 only once outside overshoots by
+    # v^2 / 2a = 6 cm; braking with the stopping distance ends at the face.
+    p = AdmittanceParams(tcp_offset=[0, 0, 0], workspace_max=[0.5, 0.9, 1.0])
+    path = follow(p, [0.2, 0.0, 0.4], UP, [60.0, 0, 0], 4.0)
+    assert path[:, 0].max() <= 0.5 + 1e-4
+    assert path[-1, 0] == pytest.approx(0.5, abs=1e-3)
+    assert np.abs(np.diff(path[:, 0])).max() / DT == pytest.approx(0.25, rel=1e-3)  # it did reach the cap
+
+
+def test_the_tool_tip_stops_at_the_floor_of_the_box():
+    # Flange pointing down at z = 0.26 m: the peg tip is 0.236 m lower, 2.4 cm above z = 0.
+    p = AdmittanceParams(workspace_min=[-0.9, -0.9, 0.0])
+    twist = admittance.limit_twist(p, [0, 0, -0.2, 0, 0, 0], [0.3, 0, 0.26], DOWN)
+    assert twist[2] == pytest.approx(-np.sqrt(2 * 0.4 * 0.024))   # the tip's bound, not the flange's
+    path = follow(p, [0.3, 0.0, 0.30], DOWN, [0, 0, -60.0], 4.0)
+    tip_z = path[:, 2] - 0.236
+    assert tip_z.min() >= -1e-4 and tip_z[-1] == pytest.approx(0.0, abs=1e-3)
+
+
+def test_a_rotation_may_not_swing_the_tip_out():
+    # Flange down, its tip 1 mm inside x min; turning about y swings the tip towards -x at
+    # 0.8 rad/s * 0.236 m: the flange must move +x to keep the tip inside.
+    p = AdmittanceParams()
+    position = [-0.9 + 0.001, 0.0, 0.5]
+    twist = admittance.limit_twist(p, [0, 0, 0, 0, 0.8, 0], position, DOWN)
+    arm = Rotation.from_quat(DOWN).apply(p.tcp_offset)
+    tip_velocity = twist[:3] + np.cross(twist[3:], arm)
+    lower, _ = admittance.box_speed_bounds(p, np.array(position) + arm)
+    assert twist[4] == pytest.approx(0.8) and tip_velocity[0] == pytest.approx(lower[0])
+    assert twist[0] == pytest.approx(lower[0] + 0.8 * 0.236)
+    # With a linear cap too small for that, the rotation stops instead.
+    slow = AdmittanceParams(max_linear_speed=0.05)
+    twist = admittance.limit_twist(slow, [0, 0, 0, 0, 0.8, 0], position, DOWN)
+    np.testing.assert_array_equal(twist, 0.0)
+
+
+def test_one_default_for_the_spring():
+    assert AdmittanceParams().use_spring is False
 
 
 def test_bad_parameters_rejected():

@@ -3,7 +3,14 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from skillblend_admittance.ft_filter import GRAVITY, FtFilter, FtFilterParams, dead_band_log, tool_gravity_wrench
+from skillblend_admittance.ft_filter import (
+    GRAVITY,
+    FtFilter,
+    FtFilterParams,
+    dead_band_log,
+    sensor_was_zeroed,
+    tool_gravity_wrench,
+)
 
 
 def test_dead_band_zeroes_small_inputs():
@@ -74,3 +81,33 @@ def test_bad_filter_parameters_rejected():
         FtFilterParams(dead_band_force=-1.0)
     with pytest.raises(ValueError, match='log_scale_torque'):
         FtFilterParams(log_scale_torque=0.0)
+
+
+def test_zeroing_the_sensor_while_in_use_leaves_no_phantom_force():
+    f = FtFilter()
+    offset = np.array([6.0, -4.0, 12.0, 0.3, 0.0, -0.2])   # the resting reading at enable
+    f.zero(offset, [0, 0, 0, 1])
+    np.testing.assert_array_equal(f.apply(offset, [0, 0, 0, 1], 0.002), 0.0)
+    # The driver zeroes the sensor: from the next sample on it reads 0 at rest. Without following
+    # that, the filter would see -offset, a phantom push of 10 ln(1 + 9.5/10) N along -z.
+    np.testing.assert_array_equal(f.apply(np.zeros(6), [0, 0, 0, 1], 0.002), 0.0)
+    assert f.sensor_zeroings == 1
+    push = np.array([10.0, 0, 0, 0, 0, 0])
+    np.testing.assert_allclose(f.apply(push, [0, 0, 0, 1], 0.002), [10 * np.log1p(0.75), 0, 0, 0, 0, 0])
+
+
+def test_a_hand_passing_through_zero_is_not_a_sensor_zeroing():
+    f = FtFilter()
+    f.zero(np.zeros(6), [0, 0, 0, 1])
+    # A push from +20 N to -20 N along x in 0.5 s (0.16 N per 2 ms sample) crosses the band.
+    pushes = np.linspace(20.0, -20.0, 251)
+    out = [f.apply([x, 0, 0, 0, 0, 0], [0, 0, 0, 1], 0.002)[0] for x in pushes]
+    assert f.sensor_zeroings == 0
+    np.testing.assert_allclose(out, dead_band_log(pushes, 2.5, 10.0, 10.0))
+
+
+def test_sensor_was_zeroed_needs_a_step_to_about_zero():
+    assert sensor_was_zeroed([0, 0, 8.0, 0, 0, 0], [0, 0, 0.3, 0, 0, 0], 2.5, 0.05)
+    assert not sensor_was_zeroed([0, 0, 2.0, 0, 0, 0], [0, 0, 0.3, 0, 0, 0], 2.5, 0.05)   # no step
+    assert not sensor_was_zeroed([0, 0, 8.0, 0, 0, 0], [0, 0, 3.0, 0, 0, 0], 2.5, 0.05)   # not zero
+    assert not sensor_was_zeroed([0, 0, 8.0, 0, 0, 0], [0, 0, 0.3, 0, 0.2, 0], 2.5, 0.05)  # torque left
