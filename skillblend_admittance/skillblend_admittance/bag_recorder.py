@@ -3,9 +3,16 @@
 A demonstration bag is a rosbag2 folder that is valid at every instant, even if the recording
 process is SIGKILLed: messages are buffered in memory and, every ``roll_period`` seconds, written
 as one finished storage file (``<bag>_<n>.mcap`` or ``.db3``, as rosbag2 names split files) by a
-``rosbags`` Writer; only then is ``metadata.yaml`` rewritten atomically (temp + rename) to list
-the finished files. A kill loses at most the last unfinished period. The metadata follows what
-``rosbags`` (and Jazzy's rosbag2) write: version 9, per-file entries, ``custom_data``.
+``rosbags`` Writer in a staging folder, fsynced, renamed into the bag folder, and the folder
+fsynced (the rename itself is then on disk); only then is ``metadata.yaml`` rewritten atomically
+(temp + fsync + rename + folder fsync) to list the finished files. A kill loses at most the last
+unfinished period. The metadata follows what ``rosbags`` (and Jazzy's rosbag2) write: version 9,
+per-file entries, ``custom_data``.
+
+A roll that fails (disk full, I/O error) changes nothing: the file is not listed, whatever it
+wrote is removed, and its messages go back to the front of the buffer, so the next roll (or
+:meth:`RollingBagWriter.close`) writes them; ``close`` raises if that fails too, and can be
+called again once the cause is gone. Nothing is lost or listed half-written.
 
 Messages are never re-serialised: the CDR bytes from the subscription go into the file as is.
 """
@@ -33,6 +40,15 @@ STORAGES = {'mcap': (StoragePlugin.MCAP, '.mcap'), 'sqlite3': (StoragePlugin.SQL
 BAG_VERSION = 9
 _NAME = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$')
 _PARTIAL = '.partial'
+
+
+def fsync_directory(path):
+    """fsync a folder, so that renames and new entries in it survive a power loss."""
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def validate_name(kind, name):
@@ -101,8 +117,13 @@ class RollingBagWriter:
         self.start_ns = None
         self.end_ns = None
         self.closed = False
+        #: Rolls that failed (their messages were kept) and the last reason.
+        self.failures = 0
+        self.last_error = ''
         self.path.mkdir(parents=False, exist_ok=False)
-        self._write_metadata()
+        self._replace_metadata(self.files, self.counts, None, None)
+        fsync_directory(self.path)
+        fsync_directory(self.path.parent)
 
     def add(self, topic, timestamp_ns, data):
         """Buffer one serialised message (bytes, CDR) received at ``timestamp_ns`` [ns]."""
@@ -117,6 +138,12 @@ class RollingBagWriter:
         """Write the buffered messages as one finished storage file and update the metadata.
 
         Returns the number of messages written (0 writes nothing).
+
+        Raises
+        ------
+        OSError or any error of the storage writer
+            Nothing changed on disk that the metadata lists, and the messages are buffered again
+            (:attr:`failures` counts it, :attr:`last_error` says why).
         """
         with self._write_lock:
             with self._buffer_lock:
@@ -127,41 +154,68 @@ class RollingBagWriter:
             plugin, suffix = STORAGES[self.storage]
             name = f'{self.path.name}_{len(self.files)}'
             staging = self.path / _PARTIAL / name
-            staging.parent.mkdir(exist_ok=True)
-            if staging.exists():
-                shutil.rmtree(staging)
-            writer = Writer(staging, version=BAG_VERSION, storage_plugin=plugin)
-            for key, value in self.custom_data.items():
-                writer.set_custom_data(key, value)
-            writer.open()
-            connections = {}
-            for topic, msgtype in self.topics:
-                msgdef, rihs01 = self._msgdefs[msgtype]
-                connections[topic] = writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=rihs01)
-            for stamp, topic, data in batch:
-                writer.write(connections[topic], stamp, data)
-            writer.close()
-            produced = staging / f'{name}{suffix}'
-            with open(produced, 'rb') as f:
-                os.fsync(f.fileno())
-            final = self.path / produced.name
-            os.replace(produced, final)
-            shutil.rmtree(staging, ignore_errors=True)
-            for _, topic, _ in batch:
-                self.counts[topic] += 1
+            final = self.path / f'{name}{suffix}'
             first, last = batch[0][0], batch[-1][0]
-            self.files.append({'path': final.name, 'starting_time': {'nanoseconds_since_epoch': first},
-                               'duration': {'nanoseconds': last - first}, 'message_count': len(batch)})
+            entry = {'path': final.name, 'starting_time': {'nanoseconds_since_epoch': first},
+                     'duration': {'nanoseconds': last - first}, 'message_count': len(batch)}
+            try:
+                self._write_file(batch, plugin, staging, final)
+                self._replace_metadata(self.files + [entry], self._counts_with(batch), first, last)
+            except BaseException as exc:
+                final.unlink(missing_ok=True)      # not listed: never leave it half-claimed
+                with self._buffer_lock:
+                    self._buffer[:0] = batch       # written by the next roll or close
+                self.failures += 1
+                self.last_error = f'{type(exc).__name__}: {exc}'
+                raise
+            finally:
+                shutil.rmtree(staging, ignore_errors=True)
+            self.files.append(entry)
+            self.counts = self._counts_with(batch)
             self.start_ns = first if self.start_ns is None else min(self.start_ns, first)
             self.end_ns = last if self.end_ns is None else max(self.end_ns, last)
-            self._write_metadata()
+            fsync_directory(self.path)   # listed from here on: a failure now is not rolled back
             return len(batch)
 
-    def close(self):
-        """Write what is left and finish the bag (idempotent)."""
+    def _counts_with(self, batch):
+        counts = dict(self.counts)
+        for _, topic, _ in batch:
+            counts[topic] += 1
+        return counts
+
+    def _write_file(self, batch, plugin, staging, final):
+        staging.parent.mkdir(exist_ok=True)
+        if staging.exists():
+            shutil.rmtree(staging)
+        writer = Writer(staging, version=BAG_VERSION, storage_plugin=plugin)
+        for key, value in self.custom_data.items():
+            writer.set_custom_data(key, value)
+        writer.open()
+        connections = {}
+        for topic, msgtype in self.topics:
+            msgdef, rihs01 = self._msgdefs[msgtype]
+            connections[topic] = writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=rihs01)
+        for stamp, topic, data in batch:
+            writer.write(connections[topic], stamp, data)
+        writer.close()
+        produced = staging / final.name
+        with open(produced, 'rb') as f:
+            os.fsync(f.fileno())
+        os.replace(produced, final)
+        fsync_directory(self.path)
+
+    @property
+    def pending(self):
+        """Messages received and not yet in a finished file."""
         with self._buffer_lock:
-            if self.closed:
-                return
+            return len(self._buffer)
+
+    def close(self):
+        """Write what is left and finish the bag.
+
+        Idempotent once it succeeded; after a failure (raised) it can be called again.
+        """
+        with self._buffer_lock:
             self.closed = True
         # ``add`` refuses new messages once closed; what was buffered before is still written.
         self.roll()
@@ -172,35 +226,44 @@ class RollingBagWriter:
         """Recorded time span [s] (last minus first message)."""
         return 0.0 if self.start_ns is None else (self.end_ns - self.start_ns) * 1e-9
 
-    def metadata(self):
-        """The ``metadata.yaml`` content as a dict (rosbag2 version 9, as rosbags writes it)."""
-        start = self.start_ns if self.start_ns is not None else 0
-        duration = 0 if self.start_ns is None else self.end_ns - self.start_ns
+    def metadata(self, files=None, counts=None, first=None, last=None):
+        """The ``metadata.yaml`` content as a dict (rosbag2 version 9, as rosbags writes it).
+
+        Without arguments, for the finished files; a roll passes the state it is about to commit
+        (``files``, per-topic ``counts`` and the new batch's ``first``/``last`` stamps [ns]).
+        """
+        files = self.files if files is None else files
+        counts = self.counts if counts is None else counts
+        starts = [t for t in (self.start_ns, first) if t is not None]
+        ends = [t for t in (self.end_ns, last) if t is not None]
+        start = min(starts) if starts else 0
+        duration = max(ends) - start if ends else 0
         return {'rosbag2_bagfile_information': {
             'version': BAG_VERSION,
             'storage_identifier': self.storage,
-            'relative_file_paths': [f['path'] for f in self.files],
+            'relative_file_paths': [f['path'] for f in files],
             'duration': {'nanoseconds': duration},
             'starting_time': {'nanoseconds_since_epoch': start},
-            'message_count': sum(self.counts.values()),
+            'message_count': sum(counts.values()),
             'topics_with_message_count': [
                 {'topic_metadata': {'name': topic, 'type': msgtype, 'serialization_format': 'cdr',
                                     'offered_qos_profiles': [],
                                     'type_description_hash': self._msgdefs[msgtype][1]},
-                 'message_count': self.counts[topic]}
+                 'message_count': counts[topic]}
                 for topic, msgtype in self.topics],
             'compression_format': '',
             'compression_mode': '',
-            'files': list(self.files),
+            'files': list(files),
             'custom_data': dict(self.custom_data) or None,
             'ros_distro': 'rosbags',
         }}
 
-    def _write_metadata(self):
+    def _replace_metadata(self, files, counts, first, last):
+        """Write ``metadata.yaml`` atomically (temp, fsync, rename); the caller fsyncs the folder."""
         yaml = YAML(typ='safe')
         yaml.default_flow_style = False
         text = StringIO()
-        yaml.dump(self.metadata(), text)
+        yaml.dump(self.metadata(files, counts, first, last), text)
         tmp = self.path / 'metadata.yaml.tmp'
         with open(tmp, 'w', encoding='utf8') as f:
             f.write(text.getvalue())

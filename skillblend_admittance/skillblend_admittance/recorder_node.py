@@ -3,6 +3,11 @@
 Services ``/recorder/start`` (skillblend_msgs/StartRecording: skill, demo_id; an empty demo_id
 takes the next free number) and ``/recorder/stop`` (StopRecording). Messages are subscribed raw
 (CDR bytes) and written as received, stamped with the receive time, like ``ros2 bag record``.
+
+``/recorder/stop`` succeeds only when every message received is in a finished, listed file. If
+writing fails (disk full, I/O error) it answers ``success: false`` with the reason; the messages
+stay in memory and the bag stays as it was (valid, nothing half-written), and calling
+``/recorder/stop`` again retries once the cause is gone. Until then ``/recorder/start`` refuses.
 """
 import pathlib
 import threading
@@ -70,7 +75,10 @@ class RecorderNode(Node):
         with self._lock:
             if self.writer is not None:
                 response.success = False
-                response.message = f'already recording {self.writer.path}: call /recorder/stop first'
+                response.message = (f'the bag {self.writer.path} could not be finished '
+                                    f'({self.writer.last_error}): call /recorder/stop to retry'
+                                    if self.writer.closed else
+                                    f'already recording {self.writer.path}: call /recorder/stop first')
                 return response
             try:
                 path = bag_recorder.demo_bag_path(self.data_dir, request.skill, request.demo_id)
@@ -106,12 +114,16 @@ class RecorderNode(Node):
         while not self._stop_rolling.wait(self.roll_period):
             try:
                 writer.roll()
-            except Exception as exc:  # noqa: BLE001 - keep recording; report why a file failed
-                self.get_logger().error(f'writing {writer.path} failed: {exc}')
+            except Exception as exc:  # keep recording; the messages are kept for the next roll
+                self.get_logger().error(f'writing {writer.path} failed ({exc}): {writer.pending} messages '
+                                        'kept, retried at the next roll')
 
     def _finish(self):
-        """Stop subscriptions and the roll thread, close the bag; return the writer (or None)."""
-        writer, self.writer = self.writer, None
+        """Stop subscriptions and the roll thread, close the bag; return the writer (or None).
+
+        Raises what closing raised; then ``self.writer`` is kept (closed) so that a retry can
+        write the messages it still holds.
+        """
         for sub in self.subscriptions_:
             self.destroy_subscription(sub)
         self.subscriptions_ = []
@@ -119,8 +131,10 @@ class RecorderNode(Node):
         if self._roller is not None:
             self._roller.join()
             self._roller = None
+        writer = self.writer
         if writer is not None:
             writer.close()
+        self.writer = None
         return writer
 
     def on_stop(self, request, response):
@@ -131,9 +145,12 @@ class RecorderNode(Node):
                 return response
             try:
                 writer = self._finish()
-            except OSError as exc:
+            except Exception as exc:  # any writer failure is answered, the node keeps running
                 response.success = False
-                response.message = f'closing the bag failed: {exc}'
+                response.message = (f'finishing {self.writer.path} failed: {exc}; {self.writer.pending} '
+                                    'messages are kept in memory and the bag holds only finished files: '
+                                    'fix the cause and call /recorder/stop again')
+                self.get_logger().error(response.message)
                 return response
         response.success = True
         response.bag_path = str(writer.path)
@@ -141,6 +158,9 @@ class RecorderNode(Node):
         response.duration = writer.duration
         response.message = (f'{writer.path}: {sum(writer.counts.values())} messages, '
                             f'{response.n_samples} joint states, {response.duration:.2f} s')
+        if writer.failures:
+            response.message += (f' ({writer.failures} failed writes retried, all messages written; '
+                                 f'last: {writer.last_error})')
         self.get_logger().info(response.message)
         return response
 
@@ -148,7 +168,11 @@ class RecorderNode(Node):
         # SIGINT while recording: the bag is finished, not left for a crash recovery.
         with self._lock:
             if self.writer is not None:
-                self._finish()
+                try:
+                    self._finish()
+                except Exception as exc:  # report on the way out
+                    self.get_logger().error(f'finishing {self.writer.path} on shutdown failed: {exc}; '
+                                            f'{self.writer.pending} messages not written')
 
 
 def main(args=None):

@@ -1,5 +1,6 @@
 """The rolling bag writer core: valid after every roll (what a kill leaves), names, no overwrite."""
 import os
+import stat
 
 import numpy as np
 import pytest
@@ -80,3 +81,86 @@ def test_names_and_paths(tmp_path):
     os.symlink(outside, tmp_path / 'link')
     with pytest.raises(ValueError, match='outside the data directory'):
         demo_bag_path(tmp_path, 'link', '0')
+
+
+def listing(path):
+    return sorted(p.name for p in path.iterdir() if p.name != '.partial')
+
+
+def test_the_folder_is_fsynced_after_every_rename(tmp_path, monkeypatch):
+    path = tmp_path / 'demo'
+    events = []
+    real_replace, real_fsync = os.replace, os.fsync
+
+    def replace(src, dst):
+        real_replace(src, dst)
+        events.append(('replace', os.path.dirname(os.fspath(dst))))
+
+    def fsync(fd):
+        st = os.fstat(fd)
+        events.append(('fsync', (st.st_dev, st.st_ino) if stat.S_ISDIR(st.st_mode) else None))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, 'replace', replace)
+    monkeypatch.setattr(os, 'fsync', fsync)
+    writer = RollingBagWriter(path)
+    for i in range(10):
+        writer.add('/joint_states', i, joint_state(i))
+    writer.roll()
+    writer.close()
+    folder = os.stat(path)
+    renames = [i for i, e in enumerate(events) if e == ('replace', str(path))]
+    assert len(renames) == 3   # metadata at creation, the storage file, the metadata listing it
+    for i in renames:
+        assert events[i + 1] == ('fsync', (folder.st_dev, folder.st_ino))
+
+
+def test_a_failed_roll_loses_nothing_and_lists_nothing_half_written(tmp_path, monkeypatch):
+    path = tmp_path / 'demo'
+    writer = RollingBagWriter(path)
+    for i in range(100):
+        writer.add('/joint_states', i * 2_000_000, joint_state(i))
+    writer.roll()
+    for i in range(100, 150):
+        writer.add('/joint_states', i * 2_000_000, joint_state(i))
+    # Disk full, once while the storage file is synced, once while the metadata is replaced.
+    real_fsync, real_replace = os.fsync, os.replace
+    for failing in ('fsync', 'replace'):
+        def fail(*args, name=failing):
+            if name == 'fsync' or str(args[0]).endswith('metadata.yaml.tmp'):
+                raise OSError(28, 'No space left on device')
+            return real_replace(*args)
+        monkeypatch.setattr(os, failing, fail)
+        with pytest.raises(OSError, match='No space left'):
+            writer.roll()
+        monkeypatch.setattr(os, 'fsync', real_fsync)
+        monkeypatch.setattr(os, 'replace', real_replace)
+        # The bag is as before the roll: one listed file, no other storage file, 50 messages kept.
+        assert read_positions(path) == list(range(100))
+        assert listing(path) == ['demo_0.mcap', 'metadata.yaml']
+        assert writer.pending == 50
+    assert writer.failures == 2 and 'No space left' in writer.last_error
+    for i in range(150, 180):
+        writer.add('/joint_states', i * 2_000_000, joint_state(i))
+    assert writer.roll() == 80
+    assert read_positions(path) == list(range(180))
+    assert listing(path) == ['demo_0.mcap', 'demo_1.mcap', 'metadata.yaml']
+
+
+def test_close_that_fails_can_be_retried(tmp_path, monkeypatch):
+    path = tmp_path / 'demo'
+    writer = RollingBagWriter(path)
+    for i in range(20):
+        writer.add('/joint_states', i, joint_state(i))
+    real_fsync = os.fsync
+
+    def full(fd):
+        raise OSError(28, 'No space left on device')
+    monkeypatch.setattr(os, 'fsync', full)
+    with pytest.raises(OSError):
+        writer.close()
+    writer.add('/joint_states', 99, joint_state(99))   # closed: refused
+    monkeypatch.setattr(os, 'fsync', real_fsync)
+    assert read_positions(path) == [] and writer.pending == 20
+    writer.close()
+    assert read_positions(path) == list(range(20)) and writer.pending == 0

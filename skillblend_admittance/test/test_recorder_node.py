@@ -210,3 +210,34 @@ def test_sigint_mid_demo_finishes_the_bag(launch_node, ros_node, tmp_path):
     indices, _, custom = read_joint_indices(res.bag_path)
     assert indices == list(range(indices[0], pub.i)) and custom['demo_id'] == '0'
     assert not os.path.exists(os.path.join(res.bag_path, '.partial'))
+
+
+def test_stop_after_failed_writes_reports_it_and_a_retry_loses_nothing(launch_node, ros_node, tmp_path):
+    data = tmp_path / 'demos'
+    node = launch_node('skillblend_admittance', 'recorder', {'data_dir': str(data), 'roll_period': 0.3})
+    start, stop = clients(ros_node)
+    pub = Publisher(ros_node)
+    res = call_service(ros_node, start, start_request('Up_B', '0'))
+    assert res.success, res.message
+    bag = res.bag_path
+    # Where each roll stages its file, a plain file: every write fails (as on a full disk).
+    blocker = os.path.join(bag, '.partial')
+    open(blocker, 'w').close()
+    wait_matched(ros_node, pub)
+    pub.run(1.5)
+    time.sleep(0.2)
+    res = call_service(ros_node, stop, StopRecording.Request())
+    assert not res.success
+    assert f'finishing {bag} failed' in res.message and 'call /recorder/stop again' in res.message
+    assert 'writing' in node.output() and 'failed' in node.output()
+    # The bag as it stands: valid, empty, nothing half-written listed; a new recording must wait.
+    assert read_joint_indices(bag)[0] == []
+    refused = call_service(ros_node, start, start_request('Up_B', '1'))
+    assert not refused.success and 'could not be finished' in refused.message
+    os.remove(blocker)
+    res = call_service(ros_node, stop, StopRecording.Request())
+    assert res.success, res.message
+    assert 'failed writes retried, all messages written' in res.message
+    indices = read_joint_indices(bag)[0]
+    assert indices == list(range(indices[0], pub.i)) and len(indices) > 0.9 * pub.i
+    assert res.n_samples == len(indices)

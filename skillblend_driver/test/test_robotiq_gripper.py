@@ -305,7 +305,7 @@ def test_four_threads_never_cross_answers_or_interleave_a_move(server):
                 gripper.move((k * 60 + i) % 256 / 255.0)
                 status = gripper.status()
                 assert 0.0 <= status.position <= 1.0 and status.fault == ''
-        except Exception as exc:  # noqa: BLE001 - collected for the assertion below
+        except Exception as exc:  # collected for the assertion below
             errors.append(exc)
 
     threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
