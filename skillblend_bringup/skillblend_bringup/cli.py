@@ -38,22 +38,35 @@ def _check(response, what):
 # --- subcommands -----------------------------------------------------------------------------
 
 def cmd_up(args):
-    from skillblend_bringup.processes import NODES, NodeGroup
+    import signal
+
+    from skillblend_bringup.processes import NODES, NodeGroup, SignalForwarder
 
     names = args.nodes or ([n for n in NODES if n != 'operator'] if args.backend == 'rtde' else list(NODES))
     params = node_parameters(args.data_dir, args.backend, args.robot_ip, not args.fast)
     log_dir = pathlib.Path(args.data_dir) / 'logs'
-    with NodeGroup(log_dir) as group:
-        for name in names:
-            group.start(name, params[name])
-            print(f'started {name} (log {log_dir / (name + ".log")})')
-        print('all nodes up; Ctrl-C stops them')
+    group = NodeGroup(log_dir)
+    # SIGINT (Ctrl-C) and SIGTERM (systemd, docker, tmux) are recorded, not fatal: the nodes run
+    # in their own sessions and would outlive this process; they get the same signal below.
+    with SignalForwarder() as stop:
         try:
-            while True:
+            for name in names:
+                if stop.received:
+                    break
+                node = group.start(name, params[name])
+                print(f'started {name} (pid {node.process.pid}, log {log_dir / (name + ".log")})', flush=True)
+            if not stop.received:
+                print('all nodes up; Ctrl-C stops them', flush=True)
+            while not stop.received:
                 group.check_alive()
-                time.sleep(0.5)
-        except KeyboardInterrupt:
-            print('stopping')
+                time.sleep(0.1)
+        finally:
+            signum = stop.received or signal.SIGINT
+            print(f'{signal.Signals(signum).name}: stopping {len(group.nodes)} nodes', flush=True)
+            codes = group.stop_all(signum=signum)
+    unclean = {name: code for name, code in codes.items() if code != 0}
+    if unclean:
+        raise RuntimeError(f'nodes that did not exit cleanly (exit codes; negative = killed by that signal): {unclean}')
     return 0
 
 

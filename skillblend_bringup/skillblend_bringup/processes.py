@@ -1,7 +1,12 @@
-"""Start skillblend nodes as processes, as ``ros2 run`` would, and stop them with SIGINT.
+"""Start skillblend nodes as processes, as ``ros2 run`` would, and stop them with a signal.
 
 ROS-free: finds executables through the ament index (``<prefix>/lib/<package>/<executable>``),
 so it works on a full ROS 2 install and on the PyPI install alike.
+
+Each node runs in its own session (a terminal's Ctrl-C reaches only the parent), so the parent
+must pass stop signals on: :class:`SignalForwarder` records SIGINT and SIGTERM (what a terminal,
+systemd, docker or a terminal multiplexer send) and :meth:`NodeGroup.stop_all` sends the received
+signal to every node at once, waits for all of them on one deadline and SIGKILLs what is left.
 """
 import dataclasses
 import os
@@ -103,21 +108,28 @@ class NodeGroup:
                 raise RuntimeError(f'node {node.name} exited with code {node.process.returncode}; '
                                    f'end of {node.log_path}:\n{node.tail()}')
 
-    def stop(self, name, timeout=10.0):
-        node = self.nodes.pop(name, None)
-        if node is None or not node.alive():
-            return None if node is None else node.process.returncode
-        node.process.send_signal(signal.SIGINT)
-        try:
-            return node.process.wait(timeout)
-        except subprocess.TimeoutExpired:
-            node.process.kill()
-            return node.process.wait()
+    def stop(self, name, timeout=10.0, signum=signal.SIGINT):
+        """Stop one node (``signum``, then SIGKILL after ``timeout`` [s]); return its exit code."""
+        return self.stop_all(timeout, signum, names=[name]).get(name)
 
-    def stop_all(self, timeout=10.0):
-        codes = {}
-        for name in reversed(list(self.nodes)):
-            codes[name] = self.stop(name, timeout)
+    def stop_all(self, timeout=10.0, signum=signal.SIGINT, names=None):
+        """Send ``signum`` to every node (or ``names``) at once, wait up to ``timeout`` [s] for all.
+
+        Nodes still running then are SIGKILLed. Returns {name: exit code} (negative: killed by
+        that signal, as subprocess reports it).
+        """
+        names = list(reversed(list(self.nodes))) if names is None else [n for n in names if n in self.nodes]
+        nodes = [self.nodes.pop(n) for n in names]
+        for node in nodes:
+            if node.alive():
+                node.process.send_signal(signum)
+        codes, deadline = {}, time.monotonic() + timeout
+        for node in nodes:
+            try:
+                codes[node.name] = node.process.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                node.process.kill()
+                codes[node.name] = node.process.wait()
         return codes
 
     def __enter__(self):
@@ -127,12 +139,28 @@ class NodeGroup:
         self.stop_all()
 
 
-def wait_until(predicate, timeout, period=0.05):
-    """Poll ``predicate`` until true or ``timeout`` [s]; return its last value."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(period)
-    return predicate()
+class SignalForwarder:
+    """Record SIGINT / SIGTERM in the main thread instead of dying; restore the handlers on exit.
+
+    ``received`` is the first signal number caught (None until then). Use as a context manager
+    around starting and watching the nodes, then ``group.stop_all(signum=forwarder.received)``.
+    A signal arriving while stopping is recorded too, and does not interrupt the stopping.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.received = None
+        self._previous = {}
+
+    def _handler(self, signum, frame):
+        if self.received is None:
+            self.received = signum
+
+    def __enter__(self):
+        self._previous = {s: signal.signal(s, self._handler) for s in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc):
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)

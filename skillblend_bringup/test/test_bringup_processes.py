@@ -1,17 +1,28 @@
-"""NodeGroup: nodes found through the ament index, one log each, a dead node reported with its log."""
+"""NodeGroup: nodes found through the ament index, one log each, a dead node reported with its log;
+``skillblend up`` passing SIGTERM / SIGINT on to every node it started (real processes)."""
 import os
+import pathlib
+import signal
 import stat
+import subprocess
+import time
 
 import pytest
 
-from skillblend_bringup.processes import NodeGroup, find_executable, parameter_arguments, wait_until
+from skillblend_bringup.processes import NODES, NodeGroup, find_executable, parameter_arguments
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+SKILLBLEND = ROOT / 'install' / 'skillblend_bringup' / 'lib' / 'skillblend_bringup' / 'skillblend'
+#: A node that says which signal stopped it (in its log) and exits 0.
+TRAPPING = ('trap "echo stopped by INT; exit 0" INT; trap "echo stopped by TERM; exit 0" TERM; '
+            'echo up; while true; do sleep 0.05; done')
 
 
 def fake_prefix(root, package, executables):
     """An install prefix with ``package`` in the ament index and shell-script executables."""
-    (root / 'share' / 'ament_index' / 'resource_index' / 'packages').mkdir(parents=True)
+    (root / 'share' / 'ament_index' / 'resource_index' / 'packages').mkdir(parents=True, exist_ok=True)
     (root / 'share' / 'ament_index' / 'resource_index' / 'packages' / package).touch()
-    (root / 'lib' / package).mkdir(parents=True)
+    (root / 'lib' / package).mkdir(parents=True, exist_ok=True)
     for name, body in executables.items():
         path = root / 'lib' / package / name
         path.write_text('#!/bin/sh\n' + body + '\n')
@@ -41,7 +52,7 @@ def test_a_dead_node_is_named_with_its_exit_code_and_log(prefix, tmp_path):
     with NodeGroup(tmp_path / 'logs') as group:
         group.start('alive', package='fake_pkg', executable='lives')
         group.start('operator', {'rate': 100.0, 'flag': True}, package='fake_pkg', executable='dies')
-        assert wait_until(lambda: not group.nodes['operator'].alive(), 10.0)
+        group.nodes['operator'].process.wait(30.0)
         assert group.nodes['alive'].alive()
         with pytest.raises(RuntimeError) as err:
             group.check_alive()
@@ -64,3 +75,122 @@ def test_parameter_arguments_render_like_the_ros2_cli():
 def test_log_directory_is_created(tmp_path):
     NodeGroup(tmp_path / 'a' / 'b')
     assert (tmp_path / 'a' / 'b').is_dir()
+
+
+def test_stop_all_signals_every_node_at_once(prefix, tmp_path):
+    deaf = 'trap "" INT TERM; echo up; while true; do sleep 0.05; done'
+    fake_prefix(prefix, 'fake_pkg', {'traps': TRAPPING, 'deaf': deaf})
+    group = NodeGroup(tmp_path / 'logs')
+    for name in ('a', 'b', 'c'):
+        group.start(name, package='fake_pkg', executable='traps')
+    group.start('deaf', package='fake_pkg', executable='deaf')
+    for name in ('a', 'b', 'c', 'deaf'):
+        wait_for_log(group.nodes[name].log_path, 'up')
+    logs = {n: group.nodes[n].log_path for n in ('a', 'b', 'c')}
+    codes = group.stop_all(timeout=2.0, signum=signal.SIGTERM)
+    # The deaf one is killed once the shared deadline has passed; the others stopped cleanly.
+    assert codes == {'deaf': -signal.SIGKILL, 'c': 0, 'b': 0, 'a': 0}
+    assert all('stopped by TERM' in path.read_text() for path in logs.values())
+    assert group.nodes == {}
+
+
+def wait_for_log(path, text, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and text in path.read_text(errors='replace'):
+            return
+        time.sleep(0.05)
+    pytest.fail(f'{text!r} not in {path} within {timeout} s')
+
+
+def start_up(args, env, tmp_path):
+    """``skillblend up`` as a user starts it; returns the process and {node name: pid} of its children."""
+    env = dict(env)
+    env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
+    out = open(tmp_path / 'up.log', 'w')
+    proc = subprocess.Popen([str(SKILLBLEND), 'up', '--data-dir', str(tmp_path / 'data'), *args],
+                            stdout=out, stderr=subprocess.STDOUT, env=env)
+    wait_for_log(tmp_path / 'up.log', 'all nodes up', timeout=120.0)
+    executables = {executable: name for name, (_, executable) in NODES.items()}
+    pids = {}
+    for stat_path in pathlib.Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat_path.read_text().rsplit(')', 1)[1].split()
+            cmdline = (stat_path.parent / 'cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if int(fields[1]) == proc.pid:   # parent pid
+            exe = next((pathlib.Path(a.decode()).name for a in cmdline if b'/lib/' in a), None)
+            pids[executables.get(exe, exe)] = int(stat_path.parent.name)
+    return proc, pids
+
+
+def stop_leftovers(proc, pids):
+    for pid in pids.values():
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait()
+
+
+def gone_within(pids, timeout):
+    """Wait until no process of ``pids`` exists (reaped by `skillblend up` or gone); return those left."""
+    deadline = time.monotonic() + timeout
+    left = dict(pids)
+    while left and time.monotonic() < deadline:
+        for name, pid in list(left.items()):
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                del left[name]
+        time.sleep(0.05)
+    return left
+
+
+@pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGINT])
+def test_up_forwards_the_signal_to_every_node(tmp_path, signum):
+    if not SKILLBLEND.exists():
+        pytest.fail(f'{SKILLBLEND} is not built: run `make build`')
+    prefix = tmp_path / 'install'
+    for package, executable in NODES.values():
+        fake_prefix(prefix, package, {executable: TRAPPING})
+    env = dict(os.environ, AMENT_PREFIX_PATH=os.pathsep.join([str(prefix), os.environ.get('AMENT_PREFIX_PATH', '')]))
+    proc, pids = start_up([], env, tmp_path)
+    try:
+        assert sorted(pids) == sorted(NODES)
+        logs = {name: tmp_path / 'data' / 'logs' / f'{name}.log' for name in pids}
+        for path in logs.values():
+            wait_for_log(path, 'up')
+        proc.send_signal(signum)
+        assert gone_within(pids, 10.0) == {}
+        assert proc.wait(10.0) == 0
+    finally:
+        stop_leftovers(proc, pids)
+    name = signal.Signals(signum).name[3:]
+    assert all(f'stopped by {name}' in path.read_text() for path in logs.values())
+
+
+@pytest.mark.integration
+def test_sigterm_to_up_stops_the_real_nodes(tmp_path, ros_node):
+    """All six real nodes (sim backend): SIGTERM to `skillblend up`, every one gone within 10 s."""
+    from ros_testing import wait_for_service
+    from std_srvs.srv import SetBool, Trigger
+
+    from skillblend_msgs.srv import ListSkills, SequenceSkills, StartRecording, TeachDemo
+
+    proc, pids = start_up([], os.environ, tmp_path)
+    try:
+        assert sorted(pids) == sorted(NODES)
+        # Every node is past its start-up (its services are up) before the signal.
+        for srv, name in ((Trigger, '/driver/stop'), (SetBool, '/admittance/enable'),
+                          (StartRecording, '/recorder/start'), (TeachDemo, '/operator/teach_demo'),
+                          (ListSkills, '/lfd/list_skills'), (SequenceSkills, '/blend/sequence_skills')):
+            wait_for_service(ros_node, ros_node.create_client(srv, name), timeout=120.0)
+        proc.send_signal(signal.SIGTERM)
+        assert gone_within(pids, 10.0) == {}
+        assert proc.wait(10.0) == 0, (tmp_path / 'up.log').read_text()
+    finally:
+        stop_leftovers(proc, pids)

@@ -22,6 +22,11 @@ def spin_node(node_factory, args=None, threads=1):
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # SIGINT/SIGTERM's handler shut the context down while a MultiThreadedExecutor was
+        # building its wait set ("the given context is not valid"): a stop, not a failure.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             shutdown = getattr(node, 'shutdown', None)
