@@ -19,7 +19,8 @@ admittance:
       workspace_max: [0.9, 0.9, 1.0]     # [m] (z min: the table top, 0.1 m below the base)
       workspace_deceleration: 0.4        # [m/s^2] braking so as to stop AT a face (v^2 / 2a);
                                          # at most the driver's twist.acceleration (0.5)
-      tcp_offset: [0.0, 0.0, 0.236]      # [m] tool tip in the flange frame (the peg tip)
+      tcp_offset: [0.0, 0.0, 0.236]      # [m] tool tip in the frame of /tcp_pose: the peg tip from the flange;
+                                         # [0, 0, 0] if the driver's own tcp_offset is already the tip
     filter:
       dead_band_force: 2.5     # [N] dead band d
       dead_band_torque: 0.05   # [N m]

@@ -67,7 +67,9 @@ class AdmittanceParams:
         most sqrt(2 a d), so the point stops AT the face (stopping distance v²/2a). Keep it at or
         below the driver's twist acceleration, or the arm cannot brake as commanded.
     tcp_offset : ndarray, shape (3,)
-        Tool tip in the flange frame [m] (the peg tip is 0.236 m along the flange z-axis).
+        Tool tip in the frame of the controlled pose [m]: the flange (the peg tip is 0.236 m
+        along its z-axis). If the driver already reports and moves a TCP at the tip (its own
+        ``tcp_offset``), this is zero.
     """
 
     stiffness_p: float = 10.0

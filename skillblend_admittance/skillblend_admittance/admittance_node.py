@@ -47,7 +47,8 @@ PARAMETERS = (
     ('safety.workspace_max', [0.9, 0.9, 1.0], 'workspace box upper corner, base frame [m] (flange and tool tip)'),
     ('safety.workspace_deceleration', 0.4, 'braking towards the box faces so as to stop at them [m/s^2] '
                                            '(at most the driver\'s twist.acceleration)'),
-    ('safety.tcp_offset', [0.0, 0.0, 0.236], 'tool tip in the flange frame [m] (the peg tip: 0.236 m along z)'),
+    ('safety.tcp_offset', [0.0, 0.0, 0.236], 'tool tip in the frame of /tcp_pose [m]: the peg tip, 0.236 m along the '
+                                             'flange z; [0, 0, 0] if the driver\'s tcp_offset is already the tip'),
     ('filter.dead_band_force', 2.5, 'dead band d on forces [N]'),
     ('filter.dead_band_torque', 0.05, 'dead band d on torques [N m]'),
     ('filter.log_gain_force', 10.0, 'log law gain k on forces [N]'),
