@@ -128,6 +128,8 @@ class AdmittanceNode(Node):
         future.add_done_callback(lambda _: done.set())
         if not done.wait(self.gate_timeout):
             self.gate_client.remove_pending_request(future)
+            if on:  # a late "yes" must not leave the gate open with nobody teaching
+                self.gate_client.call_async(SetBool.Request(data=False))
             return f'{name} did not answer within {self.gate_timeout} s'
         result = future.result()
         if result is None or not result.success:

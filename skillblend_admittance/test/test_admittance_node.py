@@ -140,6 +140,19 @@ def test_enable_needs_the_driver_twist_gate_and_survives_a_sensor_zeroing(launch
     drv.run(BIAS, 0.3)
     res = drv.enable(enable)
     assert not res.success and '/driver/enable_twist did not appear within 1.0 s' in res.message
+    # A driver that does not answer in time (a server nobody spins): enable fails, and the late
+    # "yes" is followed by a "no", so the gate is not left open.
+    mute = rclpy.create_node('mute_driver')
+    late = []
+    mute.create_service(SetBool, '/driver/enable_twist',
+                        lambda req, res: (late.append(req.data), setattr(res, 'success', True), res)[-1])
+    res = drv.enable(enable)
+    assert not res.success and '/driver/enable_twist did not answer within 1.0 s' in res.message
+    deadline = time.monotonic() + 10
+    while len(late) < 2 and time.monotonic() < deadline:
+        rclpy.spin_once(mute, timeout_sec=0.05)
+    assert late == [True, False]
+    mute.destroy_node()
     drv.open_gate()
     drv.refuse = 'protective stop: clear it on the pendant'
     res = drv.enable(enable)
