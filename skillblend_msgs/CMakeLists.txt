@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BlendOptions.msg"
   "msg/TrajectoryMetrics.msg"
   "msg/SkillInfo.msg"
+  "msg/RobotStatus.msg"
   "srv/LearnSkill.srv"
   "srv/GenerateSkill.srv"
   "srv/ListSkills.srv"
@@ -20,6 +21,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/StopRecording.srv"
   "srv/SetGripper.srv"
   "srv/TeachDemo.srv"
+  "srv/SetSimFault.srv"
   "action/ExecuteTrajectory.action"
   DEPENDENCIES builtin_interfaces std_msgs trajectory_msgs
 )

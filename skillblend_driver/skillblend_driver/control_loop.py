@@ -5,9 +5,20 @@ command: the active trajectory's next servoJ setpoint, the active twist (speedL)
 threads (ROS callbacks) only post requests through the thread-safe methods; the backend is only
 ever touched from the loop thread (except ``set_gripper``, see :meth:`ControlLoop.set_gripper`).
 
-Faults (connection lost, protective stop) abort the running trajectory with a message and block
-all commands; with a backend that has ``reconnect()`` the loop retries every
-``reconnect_interval`` seconds.
+Faults, watched every cycle as the UR ROS 2 driver's controller_stopper and robot_state_helper
+do (connection, safety mode, robot mode, control script; :func:`robot_status.fault_reason`),
+and a command the controller refuses (ur_rtde returns false) or the backends' last guard
+refuses (a setpoint out of reach in one period) abort the running trajectory in that cycle with
+what happened and block all commands. Recovery: a lost connection is retried every
+``reconnect_interval`` seconds; once the robot can move again (the stop cleared on the pendant)
+a stopped control script is restarted (reuploadScript) and the next trajectory runs.
+
+Trajectories follow the speed scaling (speed slider x controller scaling) as UR's scaled joint
+trajectory controller does, and succeed only when the arm ends within ``goal_tolerance`` of the
+last point (waiting up to ``goal_time`` for it to settle).
+
+Twists (speedL) are obeyed only while enabled (:meth:`ControlLoop.enable_twist`, the teaching
+path) and are braked at the workspace box (:mod:`skillblend_driver.workspace`).
 """
 import dataclasses
 import os
@@ -16,8 +27,13 @@ import time
 
 import numpy as np
 
+from skillblend_driver import robot_status, ur5e
+from skillblend_driver.robot_interface import CommandRefusedError, SetpointError
 from skillblend_driver.trajectory_streamer import TrajectoryStreamer
 from skillblend_driver.watchdog import CommandWatchdog
+
+#: A trajectory's checked start may differ this much [rad] from where streaming starts.
+START_DRIFT = 1e-3
 
 
 @dataclasses.dataclass
@@ -40,6 +56,12 @@ class LoopOptions:
         SCHED_FIFO priority (1 ... 99) of the loop thread while it is paced in real time; 0 =
         normal scheduling. A backend whose ``real_time`` is False (sim fast mode, which never
         sleeps) runs with normal scheduling, so it cannot hog a core.
+    goal_tolerance : float
+        A trajectory succeeds when every joint ends within this of its last point [rad].
+    goal_time : float
+        How long after the last setpoint the arm may take to get within ``goal_tolerance`` [s].
+    workspace : skillblend_driver.workspace.Workspace or None
+        Box that twists are braked at; None = no box.
     """
 
     watchdog_timeout: float = 0.05
@@ -48,6 +70,9 @@ class LoopOptions:
     object_rate: float = 30.0
     reconnect_interval: float = 2.0
     rt_priority: int = 0
+    goal_tolerance: float = 0.01
+    goal_time: float = 0.5
+    workspace: object = None
 
 
 class TrajectoryJob:
@@ -58,9 +83,15 @@ class TrajectoryJob:
     trajectory : skillblend_driver.trajectory_check.CheckedTrajectory
     """
 
-    def __init__(self, trajectory):
+    def __init__(self, trajectory, start_q=None):
         self.trajectory = trajectory
+        #: Where the check assumed streaming starts [rad], shape (6,), or None (not checked).
+        self.start_q = None if start_q is None else np.asarray(start_q, dtype=float).copy()
         self.streamer = None
+        self.speed_scaling = 1.0
+        #: max over joints |measured - last point| [rad] at the end, None before the end
+        self.goal_error = None
+        self._settle_steps = 0
         self.status = 'pending'  # running, succeeded, aborted, canceled
         self.message = ''
         self.done = threading.Event()
@@ -70,11 +101,11 @@ class TrajectoryJob:
         self.start_time = None
 
     def feedback(self):
-        """(progress 0..1, time_from_start [s], tracking_error [rad]) of the last cycle."""
+        """(progress 0..1, time_from_start [s], tracking_error [rad], speed_scaling 0..1) of the last cycle."""
         s = self.streamer
         if s is None:
-            return 0.0, 0.0, 0.0
-        return s.progress, min(s.time, s.duration), s.tracking_error
+            return 0.0, 0.0, 0.0, self.speed_scaling
+        return s.progress, min(s.time, s.duration), s.tracking_error, self.speed_scaling
 
     @property
     def max_tracking_error(self):
@@ -126,6 +157,10 @@ class ControlLoop:
         self._next_objects = 0.0
         self.cycles = 0
         self.fault = 'not connected yet'
+        self._twist_enabled = False
+        self._next_restart = 0.0
+        self._last_fault = None
+        self._twist_stop_pending = False
         self._realtime_scheduling = False
         self._scheduling_refused = False
         #: The last servoJ setpoint [rad], which ``hold`` keeps the arm at; None after a stop or
@@ -174,9 +209,37 @@ class ControlLoop:
         """Ask the loop to stop ``job`` now (it ends as 'canceled')."""
         job.cancel_requested = True
 
+    def start_reference(self):
+        """Where a trajectory submitted now starts streaming [rad], shape (6,), or None before any state.
+
+        The held servo setpoint when there is one, else the measured position (see
+        ``_servo_reference``); a trajectory is checked from here.
+        """
+        state = self._state
+        if state is None:
+            return None
+        reference = self._servo_reference
+        return (state.q if reference is None else reference).copy()
+
+    @property
+    def twist_enabled(self):
+        """True while /cmd_twist is obeyed (the teaching path has enabled it)."""
+        return self._twist_enabled
+
+    def enable_twist(self, enabled):
+        """Obey twists (True) or drop them (False); disabling stops a running twist now."""
+        with self._lock:
+            self._twist_enabled = bool(enabled)
+            if not enabled and self._twist is not None:
+                self._twist = None
+                self._watchdog.disarm()
+                self._twist_stop_pending = True
+
     def command_twist(self, twist):
         """A twist [m/s, rad/s], shape (6,), for speedL; return '' or why it is ignored."""
         with self._lock:
+            if not self._twist_enabled:
+                return 'twist ignored: twists are not enabled (teaching is off; /driver/enable_twist)'
             if self.fault is not None:
                 return f'twist ignored: {self.fault}'
             if self._job is not None and not self._job.done.is_set():
@@ -305,31 +368,31 @@ class ControlLoop:
                 request['error'] = exc
             request['done'].set()
 
-    def _check_fault(self, state):
-        if not state.connected:
-            return 'the connection to the robot is lost'
-        if state.protective_stop:
-            return 'the robot is in protective stop'
-        return None
-
     def run_cycle(self):
         """One control period (the loop thread's body; tests may call it directly)."""
         backend = self.backend
         state = backend.read_state()
         self._state = state
         self.cycles += 1
-        fault = self._check_fault(state)
+        fault = state.fault
         with self._lock:
             self.fault = fault
+        if fault != self._last_fault:
+            if fault is not None:
+                self._log('error', f'robot fault: {fault}')
+            elif self._last_fault is not None:
+                self._log('info', 'robot ready: the fault is cleared')
+            self._last_fault = fault
         if fault is not None:
             self._abort_job('aborted', f'aborted: {fault}; no command is sent until it is cleared')
             with self._lock:
                 self._twist = None
                 self._watchdog.disarm()
+            self._servo_reference = None
             self._fail_requests(fault)
             if self.on_state is not None:
                 self.on_state(state)
-            self._reconnect_if_possible(state)
+            self._recover(state)
             backend.wait_period()
             return
         self._serve_requests()
@@ -339,15 +402,16 @@ class ControlLoop:
             expired = self._watchdog.expired()
             if expired:
                 self._twist = twist = None
+            disabled, self._twist_stop_pending = self._twist_stop_pending, False
         if job is not None:
             self._step_job(job, state)
-        elif expired:
+        elif expired or disabled:
             backend.stop()
             self._servo_reference = None
-            self._log('info', 'twist commands stopped for longer than the watchdog timeout: arm stopped')
+            self._log('info', 'twists disabled: arm stopped' if disabled else
+                      'twist commands stopped for longer than the watchdog timeout: arm stopped')
         elif twist is not None:
-            backend.speed_l(twist, self.options.twist_acceleration)
-            self._servo_reference = None
+            self._step_twist(twist, state)
         else:
             backend.hold()
         if self.on_state is not None:
@@ -366,44 +430,100 @@ class ControlLoop:
             request['error'] = RuntimeError(f'not done: {fault}')
             request['done'].set()
 
-    def _reconnect_if_possible(self, state):
-        reconnect = getattr(self.backend, 'reconnect', None)
-        if state.connected or reconnect is None:
-            return
+    def _recover(self, state):
+        """Reconnect after a lost connection; restart a stopped script once the robot can move."""
         now = time.monotonic()
-        if now >= self._next_connect:
-            self._next_connect = now + self.options.reconnect_interval
-            if reconnect():
-                self._log('info', 'reconnected to the robot')
+        if not state.connected:
+            if now >= self._next_connect:
+                self._next_connect = now + self.options.reconnect_interval
+                if self.backend.reconnect():
+                    self._log('info', 'reconnected to the robot')
+            return
+        can_move = state.safety_mode in robot_status.MOVING_SAFETY_MODES and \
+            state.robot_mode == robot_status.ROBOT_MODE_RUNNING
+        if can_move and not state.program_running and now >= self._next_restart:
+            self._next_restart = now + self.options.reconnect_interval
+            if self.backend.restart_script():
+                self._log('info', 'control script re-uploaded: the robot accepts commands again')
+            else:
+                self._log('error', f'could not restart the control script; retrying every '
+                                   f'{self.options.reconnect_interval} s')
+
+    def _step_twist(self, twist, state):
+        workspace = self.options.workspace
+        if workspace is not None:
+            twist = workspace.limit(twist, state.tcp_position, state.tcp_quaternion, self.options.twist_acceleration)
+        self._servo_reference = None
+        try:
+            self.backend.speed_l(twist, self.options.twist_acceleration)  # the controller scales it
+        except CommandRefusedError as exc:
+            with self._lock:
+                self._twist = None
+                self._watchdog.disarm()
+            self._log('error', f'twist dropped: {exc}')
+
+    def _end_job(self, job, status, message, stop=False):
+        if stop:
+            self.backend.stop()
+            self._servo_reference = None
+        with self._lock:
+            self._job = None
+        job._finish(status, message)
 
     def _step_job(self, job, state):
         if job.streamer is None:
             start_q = state.q if self._servo_reference is None else self._servo_reference
+            if job.start_q is not None and np.max(np.abs(start_q - job.start_q)) > START_DRIFT:
+                self._end_job(job, 'aborted', f'not started: the arm moved {np.max(np.abs(start_q - job.start_q)):.4f} '
+                                              f'rad since the trajectory was checked; send it again', stop=True)
+                return
             job.streamer = TrajectoryStreamer(job.trajectory, start_q, self.backend.period)
             job.status = 'running'
             job.start_time = float(state.time)
         streamer = job.streamer
-        job.executed_t.append(streamer.time)
+        job.speed_scaling = float(state.speed_scaling)
+        job.executed_t.append(len(job.executed_t) * self.backend.period)
         job.executed_q.append(np.asarray(state.q, dtype=float).copy())
         job.executed_qd.append(np.asarray(state.qd, dtype=float).copy())
         streamer.measure(state.q)
         if job.cancel_requested:
-            self.backend.stop()
-            self._servo_reference = None
-            with self._lock:
-                self._job = None
-            job._finish('canceled', f'canceled at t = {streamer.time:.3f} s of {streamer.duration:.3f} s')
+            self._end_job(job, 'canceled', f'canceled at t = {streamer.time:.3f} s of {streamer.duration:.3f} s',
+                          stop=True)
             return
         if streamer.done:
-            self.backend.hold()
-            with self._lock:
-                self._job = None
-            job._finish('succeeded', f'executed {streamer.duration:.3f} s, max tracking error '
-                                     f'{streamer.max_tracking_error:.4f} rad')
+            self._settle(job, state)
             return
-        setpoint = streamer.next_setpoint()
-        self.backend.servo_j(setpoint)
+        setpoint = streamer.next_setpoint(state.speed_scaling)
+        try:
+            self.backend.servo_j(setpoint)
+        except (CommandRefusedError, SetpointError) as exc:
+            self._end_job(job, 'aborted', f'aborted at t = {streamer.time:.3f} s: {exc}', stop=True)
+            self._log('error', f'trajectory aborted: {exc}')
+            return
         self._servo_reference = np.array(setpoint, dtype=float)
+
+    def _settle(self, job, state):
+        """After the last setpoint: succeed within goal_tolerance, else hold up to goal_time."""
+        streamer, options = job.streamer, self.options
+        goal = streamer.setpoint(streamer.duration)
+        errors = np.abs(np.asarray(state.q, dtype=float) - goal)
+        job.goal_error = float(errors.max())
+        if job.goal_error <= options.goal_tolerance:
+            self.backend.hold()
+            self._end_job(job, 'succeeded', f'executed {streamer.duration:.3f} s in {job.executed_t[-1]:.3f} s, '
+                                            f'goal error {job.goal_error:.4f} rad (goal_tolerance '
+                                            f'{options.goal_tolerance:.4f} rad), max tracking error '
+                                            f'{streamer.max_tracking_error:.4f} rad')
+            return
+        if job._settle_steps * self.backend.period >= options.goal_time:
+            j = int(np.argmax(errors))
+            self.backend.hold()
+            self._end_job(job, 'aborted', f'goal not reached: {ur5e.JOINT_NAMES[j]} is {errors[j]:.4f} rad from the '
+                                          f'last point {options.goal_time:.3f} s after the end (goal_tolerance '
+                                          f'{options.goal_tolerance:.4f} rad)')
+            return
+        job._settle_steps += 1
+        self.backend.hold()
 
     def _apply_external_wrench(self):
         if not hasattr(self.backend, 'object_poses'):

@@ -1,10 +1,11 @@
 """Node ``driver``: the UR5e over one of two backends, ``sim`` (MuJoCo) or ``rtde`` (ur_rtde).
 
 Translation only: parameters and messages in, :class:`~skillblend_driver.control_loop.ControlLoop`
-(the 500 Hz control thread) underneath. Topics: ``/joint_states``, ``/tcp_pose``, ``/wrench`` out,
-``/cmd_twist`` in (speedL, watchdog); sim only: ``/sim/external_wrench`` in and
-``/sim/{peg,object_a,object_b}_pose`` out. Action ``~/execute_trajectory``, services ``~/stop``,
-``~/set_gripper``, ``~/zero_ft_sensor``.
+(the 500 Hz control thread) underneath. Topics: ``/joint_states``, ``/tcp_pose``, ``/wrench``,
+``~/robot_status`` out, ``/cmd_twist`` in (speedL, watchdog, only while ``~/enable_twist`` is on);
+sim only: ``/sim/external_wrench`` in and ``/sim/{peg,object_a,object_b}_pose`` out. Action
+``~/execute_trajectory``, services ``~/stop``, ``~/set_gripper``, ``~/zero_ft_sensor``,
+``~/enable_twist``; sim only ``~/reset_sim``, ``~/sim/set_fault``.
 """
 import importlib
 import math
@@ -19,15 +20,17 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
-from skillblend_driver import conversions, ur5e
+from skillblend_driver import conversions, robot_status, ur5e
 from skillblend_driver.control_loop import ControlLoop, LoopOptions, TrajectoryJob
 from skillblend_driver.node_main import spin_node
 from skillblend_driver.subscriber_node import SubscriberNode
 from skillblend_driver.trajectory_check import TrajectoryError, check_trajectory
+from skillblend_driver.workspace import Workspace
 from skillblend_msgs.action import ExecuteTrajectory
-from skillblend_msgs.srv import SetGripper
+from skillblend_msgs.msg import RobotStatus
+from skillblend_msgs.srv import SetGripper, SetSimFault
 
 # (name, default, description, changeable at run time)
 PARAMETERS = (
@@ -35,12 +38,20 @@ PARAMETERS = (
     ('robot_ip', '', 'UR controller IP address or hostname (rtde only); the only address contacted', False),
     ('control_rate', 500.0, 'control loop rate [Hz] (rtde update frequency; the sim steps at 500 Hz)', False),
     ('start_tolerance', 0.05, 'max |first point - current joint state| per joint [rad]', True),
+    ('goal_tolerance', 0.01, 'a trajectory succeeds when every joint ends within this of its last point [rad]', True),
+    ('goal_time', 0.5, 'time after the last setpoint the arm may take to get within goal_tolerance [s]', False),
     ('watchdog_timeout', 0.05, 'twist commands older than this stop the arm [s]', False),
-    ('stop_deceleration', 10.0, 'a of every stop, as speedStop [m/s^2] after twists, servoStop [rad/s^2] '
-     'otherwise (both backends)', False),
+    ('stop_deceleration', 10.0, 'a of every stop [m/s^2]: the TCP deceleration of speedStop and servoStop (both '
+     'stopl(a) in ur_rtde\'s script; both backends)', False),
     ('feedback_rate', 25.0, 'action feedback rate [Hz]', False),
+    ('status_rate', 10.0, 'rate of ~/robot_status [Hz] (and at once on every change)', False),
     ('rt_priority', 0, 'SCHED_FIFO priority 1 ... 99 of the control thread when paced in real time '
-     '(and of the ur_rtde threads); 0 = normal scheduling', False),
+     'and of the ur_rtde threads; 0 = normal scheduling for both', False),
+    ('tcp_offset', [0.0] * 6, 'flange -> TCP [m, rotation vector rad] as PolyScope\'s TCP: /tcp_pose, speedL and '
+     'the workspace box use this point (setTcp on rtde)', False),
+    ('workspace.enabled', True, 'brake twists at the workspace box (TCP and flange)', False),
+    ('workspace.min', [-0.9, -0.9, -0.09], 'workspace box lower corner, base frame [m]', False),
+    ('workspace.max', [0.9, 0.9, 1.0], 'workspace box upper corner, base frame [m]', False),
     ('publish_rate', 500.0, 'max wall-clock rate of the state topics when sim.real_time is false [Hz]', False),
     ('twist.acceleration', 0.5, 'speedL acceleration [m/s^2]', True),
     ('twist.max_linear_speed', 0.5, 'commanded linear speeds above this are scaled down [m/s]', False),
@@ -52,6 +63,9 @@ PARAMETERS = (
     ('rtde.payload_mass', -1.0, 'payload set on connect [kg]; negative = leave the controller setting', False),
     ('rtde.payload_cog', [0.0, 0.0, 0.0], 'payload centre of gravity from the flange [m]', False),
     ('rtde.watchdog_frequency', 10.0, 'robot-side RTDE watchdog minimum frequency [Hz]; 0 = off', False),
+    ('rtde.use_external_control', False, 'local mode: the External Control URCap program runs the script '
+     '(ur_rtde FLAG_USE_EXT_UR_CAP) instead of remote control', False),
+    ('rtde.external_control_port', 50002, 'port of the External Control URCap', False),
     ('rtde.gripper.enabled', False, 'Robotiq 2F-85 through its URCap socket on robot_ip', False),
     ('rtde.gripper.port', 63352, 'Robotiq URCap socket port', False),
     ('rtde.gripper.timeout', 1.0, 'timeout of each gripper command [s]', False),
@@ -63,6 +77,9 @@ PARAMETERS = (
     ('sim.object_rate', 30.0, 'rate of the /sim/*_pose topics [Hz]', False),
     ('sim.ft_noise', 0.0, 'F/T force noise standard deviation [N] (torque x 0.01 m)', False),
     ('sim.seed', 0, 'seed of the F/T noise', False),
+    ('sim.speed_slider', 1.0, 'the simulated pendant\'s speed slider, 0 ... 1', True),
+    ('sim.protective_stop_force', 150.0, 'contact force that raises a simulated protective stop [N]; 0 = never',
+     False),
 )
 OBJECT_TOPICS = {'peg': '/sim/peg_pose', 'object_a': '/sim/object_a_pose', 'object_b': '/sim/object_b_pose'}
 
@@ -77,7 +94,9 @@ def _make_backend(p):
         try:
             return module.SimBackend(real_time=p['sim.real_time'], object_a_offset=p['sim.object_a_offset'],
                                      ft_noise=p['sim.ft_noise'], seed=p['sim.seed'],
-                                     stop_deceleration=p['stop_deceleration'])
+                                     stop_deceleration=p['stop_deceleration'], tcp_offset=p['tcp_offset'],
+                                     protective_stop_force=p['sim.protective_stop_force'],
+                                     speed_slider=p['sim.speed_slider'])
         except ValueError as exc:
             raise SystemExit(f'driver: bad sim parameters: {exc}') from exc
     if p['backend'] == 'rtde':
@@ -95,7 +114,9 @@ def _make_backend(p):
                 connect_timeout=p['rtde.connect_timeout'], frequency=p['control_rate'],
                 payload_mass=p['rtde.payload_mass'] if p['rtde.payload_mass'] >= 0 else None,
                 payload_cog=p['rtde.payload_cog'], watchdog_frequency=p['rtde.watchdog_frequency'],
-                stop_deceleration=p['stop_deceleration'], gripper=gripper, rt_priority=p['rt_priority'])
+                stop_deceleration=p['stop_deceleration'], gripper=gripper, rt_priority=p['rt_priority'],
+                tcp_offset=p['tcp_offset'], use_external_control=p['rtde.use_external_control'],
+                external_control_port=p['rtde.external_control_port'])
         except ValueError as exc:
             raise SystemExit(f'driver: bad rtde parameters: {exc}') from exc
     raise SystemExit(f'driver: unknown backend {p["backend"]!r}; use "sim" or "rtde"')
@@ -131,12 +152,22 @@ class DriverNode(Node):
         if self.is_sim:
             self.object_pubs = {k: self.create_publisher(PoseStamped, t, 10) for k, t in OBJECT_TOPICS.items()}
 
+        try:
+            workspace = Workspace(self.p['workspace.min'], self.p['workspace.max'], self.p['tcp_offset']) \
+                if self.p['workspace.enabled'] else None
+        except ValueError as exc:
+            raise SystemExit(f'driver: bad workspace parameters: {exc}') from exc
         options = LoopOptions(watchdog_timeout=self.p['watchdog_timeout'],
                               twist_acceleration=self.p['twist.acceleration'],
                               external_wrench_timeout=self.p['sim.external_wrench_timeout'],
                               object_rate=self.p['sim.object_rate'],
                               reconnect_interval=self.p['rtde.reconnect_interval'],
-                              rt_priority=self.p['rt_priority'])
+                              rt_priority=self.p['rt_priority'], goal_tolerance=self.p['goal_tolerance'],
+                              goal_time=self.p['goal_time'], workspace=workspace)
+        self.status_pub = self.create_publisher(RobotStatus, '~/robot_status', 10)
+        self._status = RobotStatus()
+        self._status_key = None
+        self._next_status = 0.0
         self.loop = ControlLoop(self.backend, options, on_state=self.publish_state,
                                 on_objects=self.publish_objects if self.is_sim else None, log=self._log)
 
@@ -152,8 +183,10 @@ class DriverNode(Node):
         self.create_service(Trigger, '~/stop', self.on_stop, callback_group=group)
         self.create_service(SetGripper, '~/set_gripper', self.on_set_gripper, callback_group=group)
         self.create_service(Trigger, '~/zero_ft_sensor', self.on_zero_ft, callback_group=group)
+        self.create_service(SetBool, '~/enable_twist', self.on_enable_twist, callback_group=group)
         if self.is_sim:
             self.create_service(Trigger, '~/reset_sim', self.on_reset_sim, callback_group=group)
+            self.create_service(SetSimFault, '~/sim/set_fault', self.on_set_fault, callback_group=group)
         self.add_on_set_parameters_callback(self.on_parameters)
         self.loop.start()
         self.get_logger().info(f'driver up: backend {self.p["backend"]}, period {self.backend.period * 1e3:.1f} ms')
@@ -200,6 +233,28 @@ class DriverNode(Node):
         self._publish(self.joint_pub, js)
         self._publish(self.pose_pub, pose)
         self._publish(self.wrench_pub, wrench)
+        self.publish_status(state, stamp)
+
+    def publish_status(self, state, stamp):
+        """~/robot_status at status_rate, and at once when anything in it changes."""
+        fault = state.fault
+        key = (state.robot_mode, state.safety_mode, state.program_running, round(state.speed_scaling, 3),
+               state.connected, fault, self.loop.twist_enabled)
+        now = time.monotonic()
+        if key == self._status_key and now < self._next_status:
+            return
+        self._status_key = key
+        self._next_status = now + 1.0 / self.p['status_rate'] if self.p['status_rate'] > 0 else math.inf
+        msg = self._status
+        msg.header.stamp = stamp
+        msg.robot_mode, msg.safety_mode = int(state.robot_mode), int(state.safety_mode)
+        msg.robot_mode_name = robot_status.robot_mode_name(state.robot_mode)
+        msg.safety_mode_name = robot_status.safety_mode_name(state.safety_mode)
+        msg.program_running, msg.connected = bool(state.program_running), bool(state.connected)
+        msg.speed_scaling = float(state.speed_scaling)
+        msg.ready, msg.fault = fault is None, fault or ''
+        msg.twist_enabled = self.loop.twist_enabled
+        self._publish(self.status_pub, msg)
 
     def _state_stamp(self, state):
         """Header stamp of a state sample.
@@ -275,7 +330,8 @@ class DriverNode(Node):
         while not job.done.wait(period):
             if goal_handle.is_cancel_requested:
                 self.loop.cancel(job)
-            feedback.progress, feedback.time_from_start, feedback.tracking_error = job.feedback()
+            (feedback.progress, feedback.time_from_start, feedback.tracking_error,
+             feedback.speed_scaling) = job.feedback()
             self._while_up(goal_handle.publish_feedback, feedback)
         t, q, qd = job.executed()
         result.executed = conversions.arrays_to_joint_trajectory(t, q, qd)
@@ -285,6 +341,8 @@ class DriverNode(Node):
             start = conversions.seconds_to_duration(job.start_time)
             result.executed.header.stamp.sec, result.executed.header.stamp.nanosec = start.sec, start.nanosec
         result.max_tracking_error = float(job.max_tracking_error)
+        result.goal_error = -1.0 if job.goal_error is None else float(job.goal_error)
+        result.goal_tolerance = float(self.loop.options.goal_tolerance)
         result.message = job.message
         result.success = job.status == 'succeeded'
         if job.status == 'succeeded':
@@ -307,12 +365,13 @@ class DriverNode(Node):
 
     def _start(self, msg):
         t, q, qd, qdd = conversions.joint_trajectory_to_arrays(msg)
-        state = self.loop.state
-        if state is None:
+        state, start = self.loop.state, self.loop.start_reference()
+        if state is None or start is None:
             raise RuntimeError(f'no robot state yet ({self.loop.fault})')
-        checked = check_trajectory(msg.joint_names, t, q, qd, qdd, current_q=state.q,
-                                   start_tolerance=self.get_parameter('start_tolerance').value)
-        job = TrajectoryJob(checked)
+        checked = check_trajectory(msg.joint_names, t, q, qd, qdd, current_q=start, current_qd=state.qd,
+                                   start_tolerance=self.get_parameter('start_tolerance').value,
+                                   period=self.backend.period)
+        job = TrajectoryJob(checked, start_q=start)
         reason = self.loop.submit(job)
         if reason:
             raise RuntimeError(reason)
@@ -344,6 +403,30 @@ class DriverNode(Node):
             response.success, response.message = False, f'gripper: {exc}'
         return response
 
+    def on_enable_twist(self, request, response):
+        self.loop.enable_twist(request.data)
+        response.success = True
+        response.message = ('twists enabled: /cmd_twist moves the arm' if request.data else
+                            'twists disabled: /cmd_twist is dropped, the arm is stopped')
+        self.get_logger().info(response.message)
+        return response
+
+    def on_set_fault(self, request, response):
+        try:
+            applied = self.backend.set_fault(request.fault, request.active, f'{request.fault} raised through '
+                                             '/driver/sim/set_fault')
+        except ValueError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        if not applied.wait(2.0):
+            response.success, response.message = False, 'the simulation did not step within 2 s'
+            return response
+        response.success, response.sim_time = True, applied.sim_time
+        response.message = f'{request.fault} {"raised" if request.active else "cleared"} at sim time ' \
+                           f'{applied.sim_time:.3f} s'
+        self.get_logger().warn(response.message)
+        return response
+
     def on_reset_sim(self, request, response):
         return self._trigger(response, self.loop.reset_sim, 'cell reset: arm at home, peg in B, gripper open',
                              'reset_sim failed')
@@ -371,6 +454,15 @@ class DriverNode(Node):
             elif param.name == 'start_tolerance':
                 if not isinstance(param.value, float) or not param.value >= 0:
                     return SetParametersResult(successful=False, reason='start_tolerance must be >= 0 [rad]')
+            elif param.name == 'goal_tolerance':
+                if not isinstance(param.value, float) or not param.value > 0:
+                    return SetParametersResult(successful=False, reason='goal_tolerance must be > 0 [rad]')
+                self.loop.options.goal_tolerance = param.value
+            elif param.name == 'sim.speed_slider':
+                if not isinstance(param.value, float) or not 0.0 <= param.value <= 1.0:
+                    return SetParametersResult(successful=False, reason='sim.speed_slider must be in [0, 1]')
+                if self.is_sim:
+                    self.backend.speed_slider = param.value
         return SetParametersResult(successful=True)
 
     def shutdown(self):

@@ -13,6 +13,37 @@ import dataclasses
 
 import numpy as np
 
+from skillblend_driver import robot_status, ur5e
+
+
+class CommandRefusedError(RuntimeError):
+    """The controller refused a motion command (ur_rtde returned false); the message says which."""
+
+
+class SetpointError(ValueError):
+    """A servo setpoint steps further than the joint velocity limits allow in one period."""
+
+
+def check_setpoint_step(previous, q, period):
+    """The backends' last guard: raise :class:`SetpointError` if ``q`` is out of reach in one period.
+
+    Parameters
+    ----------
+    previous : ndarray, shape (6,)
+        What the servo tracks now [rad]: the last setpoint, or the measured position.
+    q : ndarray, shape (6,)
+        The new setpoint [rad].
+    period : float
+        Control period [s].
+    """
+    step = np.abs(np.asarray(q, dtype=float) - np.asarray(previous, dtype=float))
+    reach = ur5e.VELOCITY_LIMITS * period
+    if np.any(step > reach * (1.0 + 1e-6) + 1e-12):
+        j = int(np.argmax(step / reach))
+        raise SetpointError(f'servo setpoint refused: {ur5e.JOINT_NAMES[j]} would step {step[j]:.5f} rad in one '
+                            f'{period * 1e3:g} ms period ({step[j] / period:.3g} rad/s > limit '
+                            f'{ur5e.VELOCITY_LIMITS[j]:.4g} rad/s)')
+
 
 @dataclasses.dataclass
 class RobotState:
@@ -32,11 +63,21 @@ class RobotState:
         Raw F/T reading [N, N m], force then torque, in the base frame: the wrench the
         environment (or a person) applies to the flange.
     gripper : float
-        Gripper opening, 0 closed ... 1 open.
-    protective_stop : bool
-        The controller is in protective or emergency stop; no command may be sent.
+        Gripper opening, 0 closed ... 1 open, as measured.
+    robot_mode : int
+        UR robot mode (``robot_status.ROBOT_MODES``; 7 = RUNNING).
+    safety_mode : int
+        UR safety mode (``robot_status.SAFETY_MODES``; 1 = NORMAL, 3 = PROTECTIVE_STOP).
+    program_running : bool
+        The control script (ur_rtde's, or the External Control program) runs on the controller.
+    speed_scaling : float
+        0 ... 1: the speed slider times the controller's own speed scaling.
     connected : bool
         The backend is connected and streaming.
+    gripper_object : bool
+        The gripper reports an object between its fingers.
+    gripper_fault : str
+        The gripper's fault, '' when none.
     """
 
     time: float
@@ -46,8 +87,23 @@ class RobotState:
     tcp_quaternion: np.ndarray
     wrench: np.ndarray
     gripper: float = 1.0
-    protective_stop: bool = False
+    robot_mode: int = robot_status.ROBOT_MODE_RUNNING
+    safety_mode: int = robot_status.SAFETY_NORMAL
+    program_running: bool = True
+    speed_scaling: float = 1.0
     connected: bool = True
+    gripper_object: bool = False
+    gripper_fault: str = ''
+
+    @property
+    def protective_stop(self):
+        """The controller is in a safety stop (protective, emergency, ...): nothing may move."""
+        return self.safety_mode not in robot_status.MOVING_SAFETY_MODES
+
+    @property
+    def fault(self):
+        """Why the arm cannot move now, or None (:func:`robot_status.fault_reason`)."""
+        return robot_status.fault_reason(self)
 
 
 class RobotBackend(abc.ABC):
@@ -70,11 +126,19 @@ class RobotBackend(abc.ABC):
 
     @abc.abstractmethod
     def servo_j(self, q):
-        """Command joint positions ``q`` [rad], shape (6,), for the next period (servoJ)."""
+        """Command joint positions ``q`` [rad], shape (6,), for the next period (servoJ).
+
+        Raises :class:`SetpointError` (nothing sent) when ``q`` steps further than the velocity
+        limits allow in one period (:func:`check_setpoint_step`), :class:`CommandRefusedError` when the
+        controller refuses it.
+        """
 
     @abc.abstractmethod
     def speed_l(self, twist, acceleration):
-        """Command a flange twist [m/s, rad/s], shape (6,), base frame (speedL), with ``acceleration`` [m/s^2]."""
+        """Command a TCP twist [m/s, rad/s], shape (6,), base frame (speedL), with ``acceleration`` [m/s^2].
+
+        Raises :class:`CommandRefusedError` when the controller refuses it.
+        """
 
     @abc.abstractmethod
     def hold(self):
@@ -87,6 +151,18 @@ class RobotBackend(abc.ABC):
     @abc.abstractmethod
     def wait_period(self):
         """Block until the next control period (real time), or advance the simulation by one."""
+
+    def reconnect(self):
+        """Connect again after the connection was lost; True on success (default: ``connect``)."""
+        try:
+            self.connect()
+        except ConnectionError:
+            return False
+        return True
+
+    def restart_script(self):
+        """Start the control script again after a stop (ur_rtde's reuploadScript); True on success."""
+        return False
 
     def set_gripper(self, position):
         """Move the gripper to ``position`` (0 closed ... 1 open). Raise RuntimeError if absent."""

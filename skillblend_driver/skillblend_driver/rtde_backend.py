@@ -9,8 +9,22 @@ then run in a daemon worker thread with the same timeout. Only the configured ``
 ever contacted.
 
 UR poses come as ``[x, y, z, rx, ry, rz]`` (rotation vector [rad]); they become quaternions
-(x, y, z, w) here and nowhere else.
+(x, y, z, w) here and nowhere else. The pose is PolyScope's active TCP, which connect sets to
+``tcp_offset`` (setTcp), so ``/tcp_pose`` is the configured TCP whatever the pendant had.
+
+Faults, as ur_rtde 1.6.5 reports them: every state carries the robot mode, safety mode, whether
+the control script runs (``isProgramRunning``) and the speed scaling (``getSpeedScaling() x
+getTargetSpeedFraction()``, as the UR ROS 2 driver combines them); a motion command that
+ur_rtde refuses (``servoJ``/``speedL`` return false in protective stop, e-stop or with the
+script stopped) raises :class:`CommandRefusedError`; ``restart_script`` re-uploads the script
+(``reuploadScript``) once the stop is cleared.
+
+Remote control: on PolyScope 5.6+ ur_rtde's control interface refuses to start in local mode
+("Please enable remote control on the robot!"); that becomes a ConnectionError saying what to
+do: enable remote control, or use the External Control URCap (``use_external_control``,
+ur_rtde's FLAG_USE_EXT_UR_CAP: the pendant program with the URCap node runs the script).
 """
+import dataclasses
 import ipaddress
 import re
 import socket
@@ -21,14 +35,22 @@ import time
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from skillblend_driver.robot_interface import RobotBackend, RobotState
+from skillblend_driver import robot_status
+from skillblend_driver.robot_interface import CommandRefusedError, RobotBackend, RobotState, check_setpoint_step
 
 RTDE_PORT = 30004
 DASHBOARD_PORT = 29999
 #: RTDE_REQUEST_PROTOCOL_VERSION ('V') with protocol version 2.
 _RTDE_VERSION_REQUEST = struct.pack('>HBH', 5, ord('V'), 2)
-#: UR safety modes in which motion commands are allowed: NORMAL, REDUCED.
-_SAFE_MODES = (1, 2)
+#: ur_rtde RTDEControlInterface flags (rtde_control.RTDEControlInterface.Flags).
+FLAG_UPLOAD_SCRIPT = 0x01
+FLAG_USE_EXT_UR_CAP = 0x02
+#: The External Control URCap's default port.
+EXTERNAL_CONTROL_PORT = 50002
+REMOTE_CONTROL_HELP = ('the robot is in local control, so ur_rtde may not start its control script: enable remote '
+                       'control on the pendant (Settings > System > Remote Control, then switch to Remote at the '
+                       'top right), or use the External Control URCap with parameter rtde.use_external_control: '
+                       'true (and its program running on the pendant)')
 _HOSTNAME = re.compile(r'^(?=.{1,253}$)([A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}'
                        r'[A-Za-z0-9])?)*$')
 
@@ -131,17 +153,31 @@ def construct_with_timeout(factory, timeout, what):
     raise ConnectionError(f'{what} failed to connect: {outcome["error"]}') from outcome['error']
 
 
-def _default_factories(rt_priority):
-    """The real ur_rtde interfaces; ``rt_priority`` > 0 runs their threads SCHED_FIFO."""
+def ur_rtde_priority(rt_priority):
+    """The ``rt_priority`` argument for ur_rtde meaning the same as ours.
+
+    ur_rtde reads 0 as "unset" and then, on a PREEMPT_RT kernel, runs its threads SCHED_FIFO at
+    the maximum priority (capped at 90); a negative value leaves them alone. Ours: 0 = normal
+    scheduling, 1 ... 99 = that SCHED_FIFO priority.
+    """
+    return int(rt_priority) if int(rt_priority) > 0 else -1
+
+
+def _default_factories(rt_priority, use_external_control=False, external_control_port=EXTERNAL_CONTROL_PORT):
+    """The real ur_rtde interfaces (see :func:`ur_rtde_priority` for ``rt_priority``)."""
+    priority = ur_rtde_priority(rt_priority)
+    flags = FLAG_USE_EXT_UR_CAP if use_external_control else FLAG_UPLOAD_SCRIPT
+
     def control(hostname, frequency):
         import rtde_control
 
-        return rtde_control.RTDEControlInterface(hostname, frequency, rt_priority=rt_priority)
+        return rtde_control.RTDEControlInterface(hostname, frequency, flags, external_control_port,
+                                                 rt_priority=priority)
 
     def receive(hostname, frequency):
         import rtde_receive
 
-        return rtde_receive.RTDEReceiveInterface(hostname, frequency, rt_priority=rt_priority)
+        return rtde_receive.RTDEReceiveInterface(hostname, frequency, rt_priority=priority)
 
     return control, receive
 
@@ -168,11 +204,20 @@ class RtdeBackend(RobotBackend):
     watchdog_frequency : float
         Minimum kick frequency [Hz] of the robot-side watchdog (setWatchdog); 0 disables it.
     stop_deceleration : float
-        ``a`` of servoStop [rad/s^2] and speedStop [m/s^2] (ur_rtde's default 10).
+        ``a`` of servoStop and speedStop [m/s^2] (ur_rtde's default 10): both are ``stopl(a)``
+        in ur_rtde's control script, a TCP deceleration, although ur_rtde's docstring says rad/s^2.
     gripper : RobotiqGripper or None
         Connected and activated on connect when given.
     rt_priority : int
-        SCHED_FIFO priority (1 ... 99) of ur_rtde's own threads; 0 = normal scheduling.
+        SCHED_FIFO priority (1 ... 99) of ur_rtde's own threads; 0 = normal scheduling (passed
+        to ur_rtde as -1, see :func:`ur_rtde_priority`).
+    tcp_offset : sequence of 6 floats
+        Flange -> TCP [m, rotation vector rad], set with setTcp on connect.
+    use_external_control : bool
+        Local mode through the External Control URCap (FLAG_USE_EXT_UR_CAP) instead of remote
+        control with an uploaded script.
+    external_control_port : int
+        The URCap's port.
     control_factory, receive_factory : callable(hostname, frequency), optional
         Build the ur_rtde interfaces (defaults: the real ``RTDEControlInterface`` /
         ``RTDEReceiveInterface``); a test double at the ur_rtde boundary goes here.
@@ -182,7 +227,8 @@ class RtdeBackend(RobotBackend):
 
     def __init__(self, *, robot_ip, lookahead_time=0.1, gain=300.0, connect_timeout=5.0, frequency=500.0,
                  payload_mass=None, payload_cog=(0.0, 0.0, 0.0), watchdog_frequency=10.0, stop_deceleration=10.0,
-                 gripper=None, rt_priority=0, control_factory=None, receive_factory=None, probe=True):
+                 gripper=None, rt_priority=0, control_factory=None, receive_factory=None, probe=True,
+                 tcp_offset=(0.0,) * 6, use_external_control=False, external_control_port=EXTERNAL_CONTROL_PORT):
         self.robot_ip = validate_robot_ip(robot_ip)
         if not 0.03 <= lookahead_time <= 0.2:
             raise ValueError(f'rtde.lookahead_time must be in [0.03, 0.2] s, got {lookahead_time}')
@@ -203,7 +249,13 @@ class RtdeBackend(RobotBackend):
         self.gripper = gripper
         if not 0 <= int(rt_priority) <= 99:
             raise ValueError(f'rt_priority must be in [0, 99], got {rt_priority}')
-        default_control, default_receive = _default_factories(int(rt_priority))
+        tcp_offset = [float(v) for v in tcp_offset]
+        if len(tcp_offset) != 6 or not np.all(np.isfinite(tcp_offset)):
+            raise ValueError(f'tcp_offset must be 6 finite numbers [m, rad], got {tcp_offset}')
+        self.tcp_offset = tcp_offset
+        self.use_external_control = bool(use_external_control)
+        default_control, default_receive = _default_factories(int(rt_priority), self.use_external_control,
+                                                              int(external_control_port))
         self._control_factory = control_factory or default_control
         self._receive_factory = receive_factory or default_receive
         self._probe = probe
@@ -214,6 +266,7 @@ class RtdeBackend(RobotBackend):
         self._fault = 'not connected'
         self._connected = False
         self._last_state = None
+        self._last_servo = None  # the last servoJ target [rad] while in servo mode
 
     # -- connection ---------------------------------------------------------------------------
     def connect(self):
@@ -226,18 +279,35 @@ class RtdeBackend(RobotBackend):
         try:
             self.control = construct_with_timeout(lambda: self._control_factory(host, self.frequency), timeout,
                                                   f'RTDE control interface at {host}')
-        except ConnectionError:
+        except ConnectionError as exc:
             self.receive.disconnect()
             self.receive = None
+            if 'remote control' in str(exc).lower():
+                raise ConnectionError(f'UR controller at {host}: {REMOTE_CONTROL_HELP}') from exc
             raise
-        if self.watchdog_frequency > 0:
-            self.control.setWatchdog(self.watchdog_frequency)
+        self._configure()
         if self.payload_mass is not None:
             self.control.setPayload(float(self.payload_mass), self.payload_cog)
         if self.gripper is not None:
             self.gripper.connect()
             self.gripper.activate()
         self._mode, self._t_start, self._fault, self._connected = None, None, None, True
+
+    def _configure(self):
+        """What connect and reconnect set on the controller: the TCP and the watchdog."""
+        if not self.control.setTcp(self.tcp_offset):
+            raise ConnectionError(f'setTcp({self.tcp_offset}) was refused by the UR controller')
+        if self.watchdog_frequency > 0:
+            self.control.setWatchdog(self.watchdog_frequency)
+
+    def restart_script(self):
+        """Re-upload the control script (reuploadScript) after a stop; True on success."""
+        if self.control is None or not self._connected:
+            return False
+        try:
+            return bool(self.control.reuploadScript())
+        except RuntimeError:
+            return False
 
     def reconnect(self):
         """Reconnect both interfaces after a connection loss; True on success."""
@@ -254,8 +324,11 @@ class RtdeBackend(RobotBackend):
                                         self.connect_timeout, f'RTDE reconnect to {self.robot_ip}')
         except ConnectionError:
             return False
-        if ok and self.watchdog_frequency > 0:
-            self.control.setWatchdog(self.watchdog_frequency)
+        if ok:
+            try:
+                self._configure()
+            except (ConnectionError, RuntimeError):
+                return False
         self._mode, self._t_start = None, None
         return bool(ok)
 
@@ -298,17 +371,12 @@ class RtdeBackend(RobotBackend):
                 return RobotState(time=0.0, q=zeros, qd=zeros.copy(), tcp_position=np.zeros(3),
                                   tcp_quaternion=np.array([0.0, 0.0, 0.0, 1.0]), wrench=zeros.copy(),
                                   connected=False)
-            return RobotState(time=last.time, q=last.q, qd=np.zeros(6), tcp_position=last.tcp_position,
-                              tcp_quaternion=last.tcp_quaternion, wrench=last.wrench, gripper=last.gripper,
-                              protective_stop=last.protective_stop, connected=False)
+            return dataclasses.replace(last, qd=np.zeros(6), connected=False)
         safety_mode = int(self.receive.getSafetyMode())
-        stopped = bool(self.receive.isProtectiveStopped() or self.receive.isEmergencyStopped()
-                       or safety_mode not in _SAFE_MODES)
-        # Commands resume only once connected and the stop has been cleared (on the pendant).
-        self._fault = (f'the UR controller is in protective/emergency stop (safety mode {safety_mode})'
-                       if stopped else None)
-        if stopped:
-            self._mode = None
+        if safety_mode in robot_status.MOVING_SAFETY_MODES and (self.receive.isProtectiveStopped()
+                                                                or self.receive.isEmergencyStopped()):
+            # the safety status bits say stopped although the mode does not (yet)
+            safety_mode = robot_status.SAFETY_PROTECTIVE_STOP
         state = RobotState(
             time=float(self.receive.getTimestamp()),
             q=q,
@@ -317,9 +385,17 @@ class RtdeBackend(RobotBackend):
             tcp_quaternion=Rotation.from_rotvec(pose[3:]).as_quat(),
             wrench=np.asarray(self.receive.getActualTCPForce(), dtype=float),
             gripper=self._last_state.gripper if self._last_state is not None else 1.0,
-            protective_stop=stopped,
+            robot_mode=int(self.receive.getRobotMode()),
+            safety_mode=safety_mode,
+            program_running=bool(self.control.isProgramRunning()),
+            speed_scaling=float(np.clip(self.receive.getSpeedScaling() * self.receive.getTargetSpeedFraction(),
+                                        0.0, 1.0)),
             connected=True,
         )
+        # Commands resume only once the fault is cleared (on the pendant) and the script runs.
+        self._fault = state.fault
+        if self._fault is not None:
+            self._mode = None
         self._last_state = state
         return state
 
@@ -335,18 +411,30 @@ class RtdeBackend(RobotBackend):
     # -- commands -----------------------------------------------------------------------------
     def servo_j(self, q):
         self._require_ok('servoJ')
+        q = np.asarray(q, dtype=float)
+        if self._last_state is None:
+            self.read_state()
+        previous = self._last_servo if self._mode == 'servo' else self._last_state.q
+        check_setpoint_step(previous, q, self.period)  # the last guard: nothing unfollowable is sent
         if self._mode == 'speed':
             self.control.speedStop(self.stop_deceleration)
         self._mode = 'servo'
         # speed and acceleration are unused by servoJ in this ur_rtde version (its docstring).
-        self.control.servoJ([float(v) for v in q], 0.5, 0.5, self.period, self.lookahead_time, self.gain)
+        if not self.control.servoJ([float(v) for v in q], 0.5, 0.5, self.period, self.lookahead_time, self.gain):
+            self._mode = None
+            raise CommandRefusedError('servoJ returned false: the controller refused it (protective or emergency stop, '
+                                'or the control script stopped)')
+        self._last_servo = q.copy()
 
     def speed_l(self, twist, acceleration):
         self._require_ok('speedL')
         if self._mode == 'servo':
             self.control.servoStop(self.stop_deceleration)
         self._mode = 'speed'
-        self.control.speedL([float(v) for v in twist], float(acceleration), 0.0)
+        if not self.control.speedL([float(v) for v in twist], float(acceleration), 0.0):
+            self._mode = None
+            raise CommandRefusedError('speedL returned false: the controller refused it (protective or emergency stop, '
+                                'or the control script stopped)')
 
     def hold(self):
         # Leave servo/speed mode once; the controller then holds its position.

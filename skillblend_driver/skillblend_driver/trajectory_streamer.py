@@ -4,9 +4,15 @@ The driver's control loop asks for the next setpoint each period and reports the
 joint positions back; the streamer keeps the time, the progress and the tracking error
 (measured vs. the setpoint for the same instant).
 
+Speed scaling, as UR's scaled_joint_trajectory_controller does it: each period the trajectory
+time advances by ``period x scaling`` (the speed slider times the controller's own scaling,
+0 ... 1), so a slowed-down robot is sent a slowed-down trajectory instead of falling behind it;
+nothing is dropped, the execution just takes longer.
+
 A trajectory may start up to the start tolerance away from where the arm is: that offset is
-faded out with a half-cosine over ``blend_time`` instead of being jumped (servoJ would try to
-close it in one period).
+faded out over ``blend_time`` with the minimum-jerk profile ``1 - (10 s^3 - 15 s^4 + 6 s^5)``
+instead of being jumped (servoJ would try to close it in one period); its velocity and
+acceleration are zero at both ends, so the fade adds no acceleration step.
 """
 import numpy as np
 
@@ -34,13 +40,14 @@ class TrajectoryStreamer:
         self.offset = np.asarray(start_q, dtype=float) - self.interpolator(0.0)[0]
         self.blend_time = min(float(blend_time), self.interpolator.duration)
         self.steps = 0
+        self._time = 0.0
         self.tracking_error = 0.0
         self.max_tracking_error = 0.0
 
     @property
     def time(self):
-        """Time from start of the last setpoint handed out [s]."""
-        return self.steps * self.period
+        """Trajectory time of the last setpoint handed out [s] (advances by period x scaling)."""
+        return self._time
 
     @property
     def duration(self):
@@ -71,14 +78,30 @@ class TrajectoryStreamer:
         self.max_tracking_error = max(self.max_tracking_error, self.tracking_error)
         return self.tracking_error
 
-    def next_setpoint(self):
-        """Advance one period and return the setpoint positions [rad], shape (6,), for that time."""
+    def next_setpoint(self, scaling=1.0):
+        """Advance one period at ``scaling`` (0 ... 1); the setpoint positions [rad], shape (6,).
+
+        Parameters
+        ----------
+        scaling : float
+            Fraction of the period the trajectory time advances by (UR speed scaling).
+        """
         self.steps += 1
+        self._time = min(self._time + self.period * float(np.clip(scaling, 0.0, 1.0)),
+                         self.duration + self.period)
         return self.setpoint(self.time)
 
     def setpoint(self, time):
-        """Commanded positions [rad], shape (6,), at ``time`` [s] from start (offset faded out)."""
-        q, _ = self.interpolator(min(time, self.duration))
-        if time < self.blend_time:
-            q = q + self.offset * 0.5 * (1.0 + np.cos(np.pi * time / self.blend_time))
+        """Commanded positions [rad], shape (6,) (or (m, 6) for an array of times), offset faded out."""
+        time = np.asarray(time, dtype=float)
+        q, _ = self.interpolator(np.minimum(time, self.duration))
+        if self.blend_time > 0:
+            s = np.clip(time / self.blend_time, 0.0, 1.0)
+            fade = 1.0 - s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
+            q = q + np.multiply.outer(fade, self.offset)
         return q
+
+    def planned_path(self):
+        """Setpoints [rad], shape (m, 6), at every period from t = 0 to the end, at full speed."""
+        n = int(np.ceil(self.duration / self.period - 1e-9))
+        return self.setpoint(np.arange(n + 1) * self.period)

@@ -34,7 +34,7 @@ class Follower(RobotBackend):
     def read_state(self):
         return RobotState(time=self.t, q=self.q.copy(), qd=np.zeros(6), tcp_position=np.zeros(3),
                           tcp_quaternion=np.array([0, 0, 0, 1.0]), wrench=np.zeros(6),
-                          protective_stop=self.protective_stop)
+                          safety_mode=3 if self.protective_stop else 1, program_running=not self.protective_stop)
 
     def servo_j(self, q):
         self.commands.append('servo_j')
@@ -54,9 +54,10 @@ class Follower(RobotBackend):
 
 
 def linear_job(q0, delta, duration):
+    """A two-point job, its samples checked (the loop's behaviour is tested here, not the check's)."""
     t = np.array([0.0, duration])
     q = np.array([q0, q0 + delta])
-    return TrajectoryJob(check_trajectory(ur5e.JOINT_NAMES, t, q, current_q=q0))
+    return TrajectoryJob(check_trajectory(ur5e.JOINT_NAMES, t, q))
 
 
 def test_trajectory_runs_to_the_end_and_records_every_step():
@@ -83,6 +84,7 @@ def test_second_trajectory_refused_while_one_runs():
     loop.run_cycle()
     assert loop.submit(linear_job(ur5e.HOME, np.full(6, 0.1), 1.0)) == ''
     assert 'another trajectory' in loop.submit(linear_job(ur5e.HOME, np.full(6, 0.1), 1.0))
+    loop.enable_twist(True)
     assert 'ignored while a trajectory executes' in loop.command_twist(np.zeros(6))
 
 
@@ -90,6 +92,7 @@ def test_twist_watchdog_stops_after_timeout():
     backend = Follower()
     loop = ControlLoop(backend, LoopOptions(watchdog_timeout=0.05))
     loop.run_cycle()
+    loop.enable_twist(True)
     assert loop.command_twist(np.array([0.01, 0, 0, 0, 0, 0])) == ''
     loop.run_cycle()
     assert backend.commands[-1] == 'speed_l'
@@ -113,6 +116,7 @@ def test_protective_stop_aborts_and_blocks_everything():
     loop.run_cycle()
     assert job.status == 'aborted' and 'protective stop' in job.message
     assert 'protective stop' in loop.submit(linear_job(backend.q, np.full(6, 0.1), 1.0))
+    loop.enable_twist(True)
     assert 'protective stop' in loop.command_twist(np.zeros(6))
     for _ in range(5):
         loop.run_cycle()
@@ -134,6 +138,52 @@ def test_rtde_protective_stop_mid_trajectory_sends_no_more_servoj():
         loop.run_cycle()
     assert job.status == 'aborted' and 'protective stop' in job.message
     assert not {'servoJ', 'speedL', 'servoStop', 'speedStop'} & set(control.names()[n:])
+    # cleared on the pendant: the loop re-uploads the script and the next trajectory runs
+    receive.protective, receive.safety_mode = False, 1
+    loop.run_cycle()
+    assert control.names()[-1] == 'reuploadScript' or 'reuploadScript' in control.names()[n:]
+    loop.run_cycle()
+    assert loop.fault is None
+    nxt = linear_job(backend.read_state().q, np.full(6, 0.01), 0.5)
+    assert loop.submit(nxt) == ''
+    while not nxt.done.is_set():
+        loop.run_cycle()
+    assert nxt.status == 'succeeded', nxt.message
+
+
+def test_an_arm_that_does_not_follow_fails_the_goal_tolerance():
+    # Before: execution reported success whatever the arm did (the issue: after a cleared stop,
+    # the next trajectory "succeeded" without the arm moving).
+    backend, control, receive = make_backend()
+    control.follow = False
+    loop = ControlLoop(backend, LoopOptions(goal_tolerance=0.005, goal_time=0.1))
+    loop.run_cycle()
+    job = linear_job(ur5e.HOME, np.full(6, 0.02), 0.2)
+    loop.submit(job)
+    while not job.done.is_set():
+        loop.run_cycle()
+    assert job.status == 'aborted'
+    assert 'goal not reached' in job.message and 'goal_tolerance 0.0050 rad' in job.message
+    assert job.goal_error == pytest.approx(0.02)
+    # settled for goal_time, not longer: 0.2 s of trajectory + 0.1 s
+    assert len(job.executed_t) == pytest.approx(0.3 / backend.period, abs=3)
+
+
+def test_speed_scaling_slows_the_trajectory_time_and_is_reported():
+    backend, control, receive = make_backend()
+    receive.target_speed_fraction = 0.5
+    loop = ControlLoop(backend)
+    loop.run_cycle()
+    job = linear_job(ur5e.HOME, np.full(6, 0.02), 0.2)
+    loop.submit(job)
+    while not job.done.is_set():
+        loop.run_cycle()
+    assert job.status == 'succeeded', job.message
+    assert job.feedback()[3] == 0.5
+    # twice the cycles of the 0.2 s trajectory, every point streamed at half the pace
+    assert len(job.executed_t) == pytest.approx(0.4 / backend.period, abs=3)
+    targets = np.array([args[0] for name, args in control.calls if name == 'servoJ'])
+    np.testing.assert_allclose(np.diff(targets[:, 0])[5:-5], 0.02 / 0.2 * backend.period * 0.5, rtol=1e-6)
 
 
 def test_rtde_connection_loss_aborts_and_reconnects():

@@ -72,7 +72,11 @@ def test_start_offset_is_faded_out_smoothly():
     start = np.full(6, 0.04)
     streamer = TrajectoryStreamer(CheckedTrajectory(t=t, q=q), start_q=start, period=0.002, blend_time=0.5)
     np.testing.assert_allclose(streamer.setpoint(0.0), start)
-    np.testing.assert_allclose(streamer.setpoint(0.25), 0.02)  # half-cosine midpoint
+    np.testing.assert_allclose(streamer.setpoint(0.25), 0.02)  # minimum-jerk midpoint
     np.testing.assert_allclose(streamer.setpoint(0.5), 0.0, atol=1e-15)
     steps = np.array([streamer.next_setpoint() for _ in range(300)])
-    assert np.abs(np.diff(steps, axis=0)).max() < 0.04 * np.pi / 2 / 0.5 * 0.002 * 1.01
+    # minimum-jerk peak speed 15/8 x offset / blend time, and no acceleration step at its ends
+    assert np.abs(np.diff(steps, axis=0)).max() < 1.875 * 0.04 / 0.5 * 0.002 * 1.01
+    acceleration = np.diff(steps, 2, axis=0) / 0.002 ** 2
+    # (a half-cosine fade would start and end with 0.04 (pi / 0.5)^2 / 2 = 0.79 rad/s^2 at once)
+    assert np.abs(acceleration[:2]).max() < 0.2 and np.abs(acceleration[246:252]).max() < 0.2

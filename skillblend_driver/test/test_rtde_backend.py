@@ -20,22 +20,58 @@ from skillblend_driver.rtde_backend import RTDE_PORT, RtdeBackend, construct_wit
 
 
 class FakeControl:
-    """Records every call; same names and signatures as RTDEControlInterface."""
+    """Records every call; same names and signatures as RTDEControlInterface.
+
+    Behaves as ur_rtde 1.6.5's sendCommand: a motion command returns false while the runtime
+    state is not PLAYING (the script stopped, which a protective or emergency stop does) or the
+    robot is protective/emergency stopped; ``reuploadScript`` starts the script again (it stops
+    again at once while the robot cannot move). ``receive`` is the FakeReceive of the same robot.
+    """
 
     def __init__(self, hostname, frequency=-1.0, flags=1, ur_cap_port=50002, rt_priority=0):
         self.hostname, self.frequency = hostname, frequency
+        self.flags, self.ur_cap_port, self.rt_priority = flags, ur_cap_port, rt_priority
         self.calls = []
         self.connected = True
+        self.program_running = True
+        self.receive = None
+        self.follow = True  # servoJ moves the robot (FakeReceive.q) to its target
 
     def _record(self, name, *args):
         self.calls.append((name, args))
         return True
 
+    def _robot_can_move(self):
+        r = self.receive
+        return r is None or (not r.protective and r.safety_mode in (1, 2) and r.robot_mode == 7)
+
+    def _motion(self, name, *args):
+        self.calls.append((name, args))
+        if not self._robot_can_move():
+            self.program_running = False
+        return self.program_running
+
     def servoJ(self, q, speed, acceleration, time, lookahead_time, gain):  # noqa: N802 (the ur_rtde names)
-        return self._record('servoJ', list(q), speed, acceleration, time, lookahead_time, gain)
+        accepted = self._motion('servoJ', list(q), speed, acceleration, time, lookahead_time, gain)
+        if accepted and self.follow and self.receive is not None:
+            self.receive.q = list(q)  # a perfect servo
+        return accepted
 
     def speedL(self, xd, acceleration=0.25, time=0.0):  # noqa: N802 (the ur_rtde names)
-        return self._record('speedL', list(xd), acceleration, time)
+        return self._motion('speedL', list(xd), acceleration, time)
+
+    def isProgramRunning(self):  # noqa: N802 (the ur_rtde names)
+        if not self._robot_can_move():
+            self.program_running = False  # a safety stop ends the script
+        return self.program_running
+
+    def reuploadScript(self):  # noqa: N802 (the ur_rtde names)
+        self._record('reuploadScript')
+        self.program_running = self._robot_can_move()
+        return True
+
+    def setTcp(self, tcp_offset):  # noqa: N802 (the ur_rtde names)
+        return self._record('setTcp', list(tcp_offset))
 
     def servoStop(self, a=10.0):  # noqa: N802 (the ur_rtde names)
         return self._record('servoStop', a)
@@ -91,7 +127,19 @@ class FakeReceive:
         self.force = [1.0, 2.0, 3.0, 0.1, 0.2, 0.3]
         self.protective = False
         self.safety_mode = 1
+        self.robot_mode = 7
+        self.speed_scaling = 1.0
+        self.target_speed_fraction = 1.0
         self.connected = True
+
+    def getRobotMode(self):  # noqa: N802 (the ur_rtde names)
+        return self.robot_mode
+
+    def getSpeedScaling(self):  # noqa: N802 (the ur_rtde names)
+        return self.speed_scaling
+
+    def getTargetSpeedFraction(self):  # noqa: N802 (the ur_rtde names)
+        return self.target_speed_fraction
 
     def getActualQ(self):  # noqa: N802 (the ur_rtde names)
         return list(self.q)
@@ -160,12 +208,13 @@ def make_backend(**kwargs):
     backend = RtdeBackend(robot_ip='127.0.0.1', control_factory=control, receive_factory=receive, probe=False,
                           **kwargs)
     backend.connect()
+    made['control'].receive = made['receive']
     return backend, made['control'], made['receive']
 
 
 def test_servo_j_uses_configured_lookahead_gain_and_period():
     backend, control, _ = make_backend(lookahead_time=0.05, gain=800.0)
-    q = ur5e.HOME + 0.01
+    q = ur5e.HOME + 0.005  # within one period's reach (pi rad/s x 2 ms = 6.3 mrad)
     backend.servo_j(q)
     name, (sent, _speed, _acc, period, lookahead, gain) = control.calls[-1]
     assert name == 'servoJ'
@@ -173,9 +222,11 @@ def test_servo_j_uses_configured_lookahead_gain_and_period():
     assert (period, lookahead, gain) == (0.002, 0.05, 800.0)
 
 
-def test_connect_sets_watchdog_and_payload_and_only_contacts_robot_ip():
-    backend, control, receive = make_backend(payload_mass=1.2, payload_cog=(0, 0, 0.05), watchdog_frequency=20.0)
-    assert control.calls[:2] == [('setWatchdog', (20.0,)), ('setPayload', (1.2, [0.0, 0.0, 0.05]))]
+def test_connect_sets_tcp_watchdog_and_payload_and_only_contacts_robot_ip():
+    backend, control, receive = make_backend(payload_mass=1.2, payload_cog=(0, 0, 0.05), watchdog_frequency=20.0,
+                                             tcp_offset=(0, 0, 0.236, 0, 0, 0))
+    assert control.calls[:3] == [('setTcp', ([0.0, 0.0, 0.236, 0.0, 0.0, 0.0],)), ('setWatchdog', (20.0,)),
+                                 ('setPayload', (1.2, [0.0, 0.0, 0.05]))]
     assert control.hostname == receive.hostname == '127.0.0.1'
     assert control.frequency == 500.0
 
@@ -206,13 +257,14 @@ def test_tcp_pose_rotation_vector_becomes_quaternion_xyzw():
     assert backend.read_state().time == 12.5
 
 
-def test_protective_stop_blocks_commands_until_cleared():
+def test_protective_stop_blocks_commands_until_cleared_and_the_script_reuploaded():
     backend, control, receive = make_backend()
+    backend.read_state()
     backend.servo_j(ur5e.HOME)
-    receive.protective = True
-    receive.safety_mode = 3
+    receive.protective, receive.safety_mode = True, 3
     state = backend.read_state()
-    assert state.protective_stop
+    assert state.protective_stop and state.safety_mode == 3 and not state.program_running
+    assert 'protective stop' in state.fault
     n = len(control.calls)
     with pytest.raises(RuntimeError, match='protective'):
         backend.servo_j(ur5e.HOME)
@@ -221,10 +273,74 @@ def test_protective_stop_blocks_commands_until_cleared():
     backend.stop()
     backend.hold()
     assert 'servoJ' not in control.names()[n:] and 'speedL' not in control.names()[n:]
-    receive.protective, receive.safety_mode = False, 1
-    assert not backend.read_state().protective_stop
+    receive.protective, receive.safety_mode = False, 1  # cleared on the pendant
+    state = backend.read_state()
+    assert not state.protective_stop and 'control script is not running' in state.fault
+    with pytest.raises(RuntimeError, match='script'):
+        backend.servo_j(ur5e.HOME)
+    assert backend.restart_script() and control.names()[-1] == 'reuploadScript'
+    assert backend.read_state().fault is None
     backend.servo_j(ur5e.HOME)
     assert control.names()[-1] == 'servoJ'
+
+
+def test_a_refused_command_raises_command_failed():
+    # ur_rtde returns false when the stop happens between the state read and the command.
+    from skillblend_driver.robot_interface import CommandRefusedError
+
+    backend, control, receive = make_backend()
+    backend.read_state()
+    receive.protective = True
+    with pytest.raises(CommandRefusedError, match='servoJ returned false'):
+        backend.servo_j(ur5e.HOME)
+    receive.protective = False
+    control.program_running = False
+    with pytest.raises(CommandRefusedError, match='speedL returned false'):
+        backend.speed_l(np.zeros(6), 0.5)
+
+
+def test_the_last_guard_refuses_a_setpoint_out_of_reach_in_one_period():
+    from skillblend_driver.robot_interface import SetpointError
+
+    backend, control, _ = make_backend()
+    backend.read_state()
+    step = ur5e.VELOCITY_LIMITS[0] * backend.period
+    backend.servo_j(ur5e.HOME + [0.99 * step, 0, 0, 0, 0, 0])
+    with pytest.raises(SetpointError, match='shoulder_pan_joint would step'):
+        backend.servo_j(ur5e.HOME + [2.01 * step, 0, 0, 0, 0, 0])
+    assert control.names().count('servoJ') == 1  # nothing unfollowable was sent
+
+
+def test_modes_and_speed_scaling_are_reported():
+    backend, _, receive = make_backend()
+    receive.speed_scaling, receive.target_speed_fraction = 0.8, 0.5
+    state = backend.read_state()
+    assert state.speed_scaling == pytest.approx(0.4)
+    assert (state.robot_mode, state.safety_mode, state.program_running) == (7, 1, True)
+    receive.robot_mode = 3  # POWER_OFF
+    assert 'POWER_OFF' in backend.read_state().fault
+
+
+def test_remote_control_off_gives_the_instruction():
+    def control(host, frequency):
+        raise RuntimeError('ur_rtde: Please enable remote control on the robot!')
+
+    backend = RtdeBackend(robot_ip='127.0.0.1', control_factory=control,
+                          receive_factory=lambda host, frequency: FakeReceive(host, frequency), probe=False)
+    with pytest.raises(ConnectionError, match='enable remote control on the pendant.*rtde.use_external_control'):
+        backend.connect()
+
+
+def test_rt_priority_0_means_normal_scheduling_to_ur_rtde_too_and_flags_follow_external_control():
+    from skillblend_driver import rtde_backend
+
+    assert rtde_backend.ur_rtde_priority(0) == -1  # ur_rtde: 0 = "max priority on an RT kernel"
+    assert rtde_backend.ur_rtde_priority(40) == 40
+    rtde_control = pytest.importorskip('rtde_control')
+    flags = rtde_control.RTDEControlInterface.Flags
+    assert rtde_backend.FLAG_USE_EXT_UR_CAP == int(flags.FLAG_USE_EXT_UR_CAP)
+    assert rtde_backend.FLAG_UPLOAD_SCRIPT == int(flags.FLAG_UPLOAD_SCRIPT)
+
 
 
 def test_connection_loss_blocks_commands_until_reconnected():

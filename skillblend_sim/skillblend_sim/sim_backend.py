@@ -7,11 +7,21 @@ Control, as the UR controller does it, one 2 ms MuJoCo step per control period:
 - ``servo_j``: Menagerie's position servos track the reference ``q``; the reference velocity is
   fed forward through the servo target (``ctrl = q + kv/kp qd``, so the servo damps the velocity
   ERROR, not the velocity) and the reference acceleration through ``M(q) qdd`` in
-  ``qfrc_applied``. Reference velocities are capped at the UR5e joint speed limits and positions at
-  the joint limits.
-- ``speed_l``: the commanded twist is approached at most ``acceleration`` per second (linear
-  [m/s^2], angular [rad/s^2], as UR's speedL), mapped to joint velocities through the flange
-  Jacobian (``mj_jacSite``, damped least squares) and integrated into the servo reference.
+  ``qfrc_applied``. A setpoint further than the joint speed limits allow in one period is refused
+  (``SetpointError``, the last guard), never clamped. At a speed slider ``s`` < 1 the controller
+  covers only the fraction ``s`` of the way to each new setpoint per period (its servo time runs
+  at ``s``), so a stream that ignores the scaling falls behind.
+- ``speed_l``: the commanded twist of the TCP (times the speed slider) is approached at most
+  ``acceleration`` per second (linear [m/s^2], angular [rad/s^2], as UR's speedL), mapped to
+  joint velocities through the TCP Jacobian (``mj_jacSite`` moved to the TCP, damped least
+  squares) and integrated into the servo reference.
+- Controller status and faults (:mod:`skillblend_sim.controller_faults`): robot mode, safety mode,
+  control script, connection, speed slider, as ur_rtde reports them; a protective stop on an
+  excessive contact force (|F| > ``protective_stop_force``) or on request; motion commands while
+  the controller cannot move are refused (``CommandRefusedError``, as ur_rtde's return false) and
+  counted in :attr:`SimBackend.refused_commands`; the arm brakes on its own.
+- The TCP (``tcp_offset``, flange -> TCP, as PolyScope's setTcp) is what ``read_state`` reports
+  and what ``speed_l`` moves.
 - The F/T sensor (MuJoCo force + torque sensors on the tool's mount, at the flange) measures the
   wrench between wrist 3 and the tool. The backend reports the wrench the ENVIRONMENT applies to
   the tool, in the base frame, about the flange origin: the tool's own weight (its model mass and
@@ -25,18 +35,22 @@ import time
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from skillblend_driver import ur5e
-from skillblend_driver.robot_interface import RobotBackend, RobotState
+from skillblend_driver.robot_interface import CommandRefusedError, RobotBackend, RobotState, check_setpoint_step
 from skillblend_sim import cell, scene
+from skillblend_sim.controller_faults import ControllerFaults
 
 #: The 2F-85 driver joint travels 0 (open) ... 0.8 rad (closed); its actuator takes 0 ... 255.
 _GRIPPER_TRAVEL = 0.8
 _GRIPPER_CTRL_MAX = 255.0
 #: Damping of the speedL Jacobian pseudo-inverse [m] (keeps joint speeds bounded near singularities).
 _SPEEDL_DAMPING = 0.02
-#: ``a`` of speedStop / servoStop [m/s^2 or rad/s^2]: ur_rtde's default.
+#: ``a`` of speedStop / servoStop [m/s^2] (both are stopl(a) in ur_rtde's script): ur_rtde's default.
 DEFAULT_STOP_DECELERATION = 10.0
+#: Contact force [N] above which the controller raises a protective stop (UR's default force limit).
+DEFAULT_PROTECTIVE_STOP_FORCE = 150.0
 
 
 class SimBackend(RobotBackend):
@@ -55,14 +69,34 @@ class SimBackend(RobotBackend):
     q0 : array_like, shape (6,), optional
         Initial joint positions [rad]; default ``ur5e.HOME``.
     stop_deceleration : float
-        ``a`` of :meth:`stop` (UR's speedStop [m/s^2] after speedL, servoStop [rad/s^2] otherwise).
+        ``a`` of :meth:`stop` [m/s^2]: the TCP's deceleration, as UR's speedStop and servoStop
+        (both stopl(a) in ur_rtde's script).
+    tcp_offset : array_like, shape (6,)
+        Flange -> TCP [m, rotation vector rad], as PolyScope's setTcp.
+    protective_stop_force : float
+        Contact force [N] that raises a protective stop; 0 = never.
+    speed_slider : float
+        The pendant's speed slider, 0 ... 1.
     """
 
     def __init__(self, *, real_time=False, object_a_offset=(0.0, 0.0, 0.0), seed=0, ft_noise=0.0,
-                 q0=None, stop_deceleration=DEFAULT_STOP_DECELERATION):
+                 q0=None, stop_deceleration=DEFAULT_STOP_DECELERATION, tcp_offset=(0.0,) * 6,
+                 protective_stop_force=DEFAULT_PROTECTIVE_STOP_FORCE, speed_slider=1.0):
         if not 0 < stop_deceleration < np.inf:
             raise ValueError(f'stop_deceleration must be a positive finite number, got {stop_deceleration}')
+        tcp_offset = np.asarray(tcp_offset, dtype=float)
+        if tcp_offset.shape != (6,) or not np.all(np.isfinite(tcp_offset)):
+            raise ValueError(f'tcp_offset must be 6 finite numbers [m, rad], got {tcp_offset!r}')
+        if not 0 <= protective_stop_force < np.inf:
+            raise ValueError(f'protective_stop_force must be >= 0 N, got {protective_stop_force}')
         self.stop_deceleration = float(stop_deceleration)
+        self.tcp_offset = tcp_offset
+        self._tcp_rotation = Rotation.from_rotvec(tcp_offset[3:])
+        self.protective_stop_force = float(protective_stop_force)
+        self.speed_slider = speed_slider
+        self.faults = ControllerFaults()
+        #: motion commands refused because the controller could not move (ur_rtde: false)
+        self.refused_commands = 0
         self.period = ur5e.CONTROL_PERIOD
         self.geometry = cell.CellGeometry(tuple(float(v) for v in np.broadcast_to(object_a_offset, 3)))
         self.model = scene.build_model(self.geometry)
@@ -103,6 +137,35 @@ class SimBackend(RobotBackend):
         self._real_time = bool(value)
         self._deadline = None
 
+    @property
+    def speed_slider(self):
+        """The pendant's speed slider, 0 ... 1 (settable from any thread)."""
+        return self._speed_slider
+
+    @speed_slider.setter
+    def speed_slider(self, value):
+        value = float(value)
+        if not 0.0 <= value <= 1.0:
+            raise ValueError(f'speed slider must be in [0, 1], got {value}')
+        self._speed_slider = value
+
+    def set_fault(self, fault, active, reason=''):
+        """Raise or clear a controller fault from any thread; it takes effect at the next step.
+
+        Parameters
+        ----------
+        fault : str
+            One of ``skillblend_sim.controller_faults.FAULTS``.
+        active : bool
+            True raises it, False clears it.
+
+        Returns
+        -------
+        threading.Event
+            Set once the step has applied it; its ``sim_time`` [s] is when.
+        """
+        return self.faults.request(fault, active, reason)
+
     def set_real_time(self, value):
         """Switch real-time pacing on or off (same as assigning :attr:`real_time`)."""
         self.real_time = value
@@ -124,13 +187,28 @@ class SimBackend(RobotBackend):
         self._external = np.zeros(6)
         self._deadline = None
         self._stopping = None
+        self.faults.reset()
+        self._connected = getattr(self, '_connected', False)
         # Forward once more so the acceleration-stage sensors describe this state.
         mujoco.mj_step1(self.model, self.data)
 
     # RobotBackend --------------------------------------------------------------------------------
     def connect(self):
-        """Nothing to connect to in simulation; marks the backend as streaming."""
+        """Mark the backend as streaming; ConnectionError while the simulated network is down."""
+        if not self.faults.link_up:
+            raise ConnectionError('the simulated network to the controller is down (fault connection_lost)')
         self._connected = True
+
+    def reconnect(self):
+        """Connect again once the network is back; True on success."""
+        if not self.faults.link_up:
+            return False
+        self._connected = True
+        return True
+
+    def restart_script(self):
+        """ur_rtde's reuploadScript: True if the script runs again (the robot can move)."""
+        return self._connected and self.faults.restart_script()
 
     def disconnect(self):
         """Stop and mark as disconnected. Safe to call twice."""
@@ -138,35 +216,55 @@ class SimBackend(RobotBackend):
             self.stop()
         self._connected = False
 
+    def tcp_pose(self):
+        """TCP position [m], shape (3,), and quaternion (x, y, z, w) in the base frame."""
+        d = self.data
+        rotation = Rotation.from_matrix(d.site_xmat[self._flange].reshape(3, 3))
+        return d.site_xpos[self._flange] + rotation.apply(self.tcp_offset[:3]), \
+            (rotation * self._tcp_rotation).as_quat()
+
     def read_state(self):
         """Current :class:`RobotState` (sim time; the wrench lags the state by one step)."""
         d = self.data
-        position = d.site_xpos[self._flange].copy()
-        wxyz = np.empty(4)
-        mujoco.mju_mat2Quat(wxyz, d.site_xmat[self._flange])
-        quaternion = np.roll(wxyz, -1)
+        position, quaternion = self.tcp_pose()
         opening = 1.0 - d.qpos[self._gripper_qadr] / _GRIPPER_TRAVEL
+        f = self.faults
         return RobotState(time=float(d.time), q=d.qpos[self._qadr].copy(), qd=d.qvel[self._vadr].copy(),
                           tcp_position=position, tcp_quaternion=quaternion, wrench=self.wrench(),
-                          gripper=float(np.clip(opening, 0.0, 1.0)), protective_stop=False,
-                          connected=self._connected)
+                          gripper=float(np.clip(opening, 0.0, 1.0)), robot_mode=f.robot_mode,
+                          safety_mode=f.safety_mode, program_running=f.program_running,
+                          speed_scaling=self._speed_slider, connected=self._connected)
+
+    def _require_can_move(self, command):
+        self._require_connection()
+        if not self.faults.can_move:
+            self.refused_commands += 1
+            raise CommandRefusedError(f'{command} returned false: the controller cannot move ({self.faults.reason})')
 
     def servo_j(self, q):
-        """Track joint positions ``q`` [rad], shape (6,), this period (servoJ)."""
+        """Track joint positions ``q`` [rad], shape (6,), this period (servoJ).
+
+        Raises ``SetpointError`` if ``q`` is further than the joint speed limits allow in one
+        period from the reference the servo tracks, ``CommandRefusedError`` while the controller
+        cannot move.
+        """
         self._require_connection()
         q = self._checked_q(q, 'servo_j q')
+        check_setpoint_step(self._q_ref, q, self.period)
+        self._require_can_move('servoJ')
         self._stopping = None
-        qd = self._limit_velocity((q - self._q_ref) / self.period)
+        qd = self._speed_slider * (q - self._q_ref) / self.period
         self._set_reference(self._q_ref + qd * self.period, qd)
         self._twist[:] = 0.0
 
     def speed_l(self, twist, acceleration):
-        """Move the flange at ``twist`` [m/s, rad/s], shape (6,), base frame, ramped by ``acceleration``.
+        """Move the TCP at ``twist`` [m/s, rad/s], shape (6,), base frame, ramped by ``acceleration``.
 
         Parameters
         ----------
         twist : array_like, shape (6,)
-            Linear then angular velocity of the flange [m/s, rad/s] in the base frame.
+            Linear then angular velocity of the TCP [m/s, rad/s] in the base frame (times the
+            speed slider).
         acceleration : float
             Ramp limit [m/s^2] of the linear part; the same number [rad/s^2] for the angular part.
         """
@@ -176,8 +274,9 @@ class SimBackend(RobotBackend):
             raise ValueError(f'speed_l twist must be 6 finite numbers, got {twist!r}')
         if not np.isfinite(acceleration) or acceleration <= 0:
             raise ValueError(f'speed_l acceleration must be positive, got {acceleration!r}')
+        self._require_can_move('speedL')
         self._stopping = None
-        self._ramp_twist(twist, acceleration)
+        self._ramp_twist(twist * self._speed_slider, acceleration)
 
     def hold(self):
         """Hold the last reference position (no new motion command this period); a stop goes on."""
@@ -192,8 +291,9 @@ class SimBackend(RobotBackend):
         """Stop now, as UR's speedStop / servoStop with ``a`` = :attr:`stop_deceleration`.
 
         After speedL the twist ramps to zero at that rate [m/s^2, rad/s^2]; any other motion
-        decelerates along its line in joint space, the fastest joint at that rate [rad/s^2], so
-        all joints stop together. The ramp goes on in the following :meth:`hold` periods; any
+        decelerates along its line in joint space so that the TCP slows at that rate [m/s^2]
+        (ur_rtde's servoStop is stopl(a)), all joints stopping together. The ramp goes on in the
+        following :meth:`hold` periods (and on its own while the controller is stopped); any
         motion command ends it.
         """
         if np.any(self._twist != 0.0):
@@ -206,7 +306,10 @@ class SimBackend(RobotBackend):
                 self._set_reference(q, np.zeros(6))
                 return
             self._q_ref = q
-            self._stopping = ('joint', qd / peak, peak)
+            tcp_speed = np.linalg.norm(self._tcp_jacobian()[:3] @ qd)
+            # stopl(a): the TCP at a [m/s^2]; a joint-space rate that stops in tcp_speed / a
+            rate = peak / max(tcp_speed / self.stop_deceleration, self.period)
+            self._stopping = ('joint', qd / peak, peak, rate)
         self._continue_stop()
 
     def _continue_stop(self):
@@ -219,17 +322,17 @@ class SimBackend(RobotBackend):
             if not np.any(self._twist != 0.0):
                 self._stopping = None
             return
-        _, direction, speed = stopping
-        step = self.stop_deceleration * self.period
+        _, direction, speed, rate = stopping
+        step = rate * self.period
         if speed <= step:  # at rest within this period: the remaining distance is speed^2 / 2a
             self._stopping = None
-            self._q_ref = self._q_ref + direction * (0.5 * speed * speed / self.stop_deceleration)
+            self._q_ref = self._q_ref + direction * (0.5 * speed * speed / rate)
             self._qd_ref, self._qdd_ref = np.zeros(6), np.zeros(6)
         else:
-            self._stopping = ('joint', direction, speed - step)
+            self._stopping = ('joint', direction, speed - step, rate)
             self._q_ref = self._q_ref + direction * ((speed - 0.5 * step) * self.period)
             self._qd_ref = direction * (speed - step)
-            self._qdd_ref = -direction * self.stop_deceleration
+            self._qdd_ref = -direction * rate
         self._q_ref = np.clip(self._q_ref, ur5e.POSITION_LOWER, ur5e.POSITION_UPPER)
 
     def _ramp_twist(self, twist, acceleration):
@@ -250,6 +353,16 @@ class SimBackend(RobotBackend):
         from now instead of running a burst of catch-up steps.
         """
         d, m = self.data, self.model
+        if self.faults.apply_requests(d.time):
+            self.stop()  # the controller stops the arm on its own
+        if not self.faults.link_up:
+            self._connected = False
+        if not self.faults.can_move or not self._connected:
+            # Nobody commands: the controller brakes, then holds (a lost link stops the script too).
+            if self._stopping is not None:
+                self._continue_stop()
+            else:
+                self._set_reference(self._q_ref, np.zeros(6))
         d.ctrl[self._act] = self._q_ref + self._kv / self._kp * self._qd_ref
         # Inertial feed-forward M(q) qdd_ref on the arm's dofs (the peg's and gripper's stay 0).
         qdd, force = self._qdd_full, self._force_full
@@ -263,6 +376,12 @@ class SimBackend(RobotBackend):
         # step1 brings kinematics and position sensors to the new state for read_state.
         mujoco.mj_step2(m, d)
         mujoco.mj_step1(m, d)
+        if self.protective_stop_force > 0 and self.faults.can_move:
+            force = np.linalg.norm(self.wrench()[:3] + self._bias[:3])
+            if force > self.protective_stop_force:
+                self.faults.set('protective_stop', True, f'contact force {force:.0f} N > '
+                                                        f'{self.protective_stop_force:.0f} N')
+                self.stop()
         if self._real_time:
             now = time.monotonic()
             if self._deadline is None or now - self._deadline > 10 * self.period:
@@ -352,9 +471,16 @@ class SimBackend(RobotBackend):
                                 -ur5e.ACCELERATION_LIMITS, ur5e.ACCELERATION_LIMITS)
         self._q_ref, self._qd_ref = q, qd
 
-    def _joint_velocity(self, twist):
+    def _tcp_jacobian(self):
+        """Geometric Jacobian of the TCP [m/rad, 1], shape (6, 6): linear rows then angular."""
         jacp = np.zeros((3, self.model.nv))
         jacr = np.zeros((3, self.model.nv))
         mujoco.mj_jacSite(self.model, self.data, jacp, jacr, self._flange)
-        J = np.vstack([jacp, jacr])[:, self._vadr]
+        jacp, jacr = jacp[:, self._vadr], jacr[:, self._vadr]
+        r = self.tcp_pose()[0] - self.data.site_xpos[self._flange]
+        skew = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        return np.vstack([jacp - skew @ jacr, jacr])  # v_tcp = v_flange + w x r
+
+    def _joint_velocity(self, twist):
+        J = self._tcp_jacobian()
         return J.T @ np.linalg.solve(J @ J.T + _SPEEDL_DAMPING ** 2 * np.eye(6), twist)

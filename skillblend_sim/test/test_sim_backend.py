@@ -1,5 +1,4 @@
 """SimBackend: still arm, F/T sensor, servoJ tracking, speedL, pacing, gripper, errors."""
-import time
 
 import numpy as np
 import pytest
@@ -92,20 +91,19 @@ def test_servo_j_tracks_a_smooth_trajectory(backend):
     np.testing.assert_allclose(backend.read_state().q, trajectory[-1], atol=1e-3)
 
 
-def test_servo_j_caps_joint_speed_at_the_ur5e_limit(backend):
-    # A 1 rad step: the reference moves at the joint speed limit (pi rad/s), so it takes 1/pi s;
-    # the servo's own transient may overshoot the speed briefly (less than 15 %).
-    target = ur5e.HOME + np.array([1.0, 0, 0, 0, 0, 0])
-    trace = []
-    for _ in range(500):
-        backend.servo_j(target)
-        backend.wait_period()
-        state = backend.read_state()
-        trace.append((state.time, state.q[0] - ur5e.HOME[0], abs(state.qd[0])))
-    t, moved, speed = np.array(trace).T
-    assert speed.max() <= ur5e.VELOCITY_LIMITS[0] * 1.15
-    assert np.interp(0.5, moved, t) == pytest.approx(0.5 / np.pi, abs=0.03)
-    assert moved[-1] == pytest.approx(1.0, abs=0.01)
+def test_servo_j_refuses_a_setpoint_out_of_reach_in_one_period(backend):
+    # The last guard: a 1 rad step is refused (it used to be clamped to the speed limit, which
+    # hid unfollowable trajectories); a step within pi rad/s x 2 ms is taken.
+    from skillblend_driver.robot_interface import SetpointError
+
+    with pytest.raises(SetpointError, match='shoulder_pan_joint would step 1.00000 rad'):
+        backend.servo_j(ur5e.HOME + np.array([1.0, 0, 0, 0, 0, 0]))
+    _hold(backend, 0.2)
+    assert np.abs(backend.read_state().q - ur5e.HOME).max() < 1e-4  # nothing moved
+    reach = ur5e.VELOCITY_LIMITS[0] * backend.period
+    backend.servo_j(ur5e.HOME + np.array([0.99 * reach, 0, 0, 0, 0, 0]))
+    with pytest.raises(SetpointError):
+        backend.servo_j(ur5e.HOME + np.array([2.0 * reach, 0, 0, 0, 0, 0]))
 
 
 def test_speed_l_moves_the_flange_in_the_commanded_direction_at_the_commanded_speed(backend):
@@ -165,8 +163,9 @@ def test_stop_after_speed_l_ramps_the_twist_down_at_the_stop_deceleration(a):
 
 
 def test_stop_after_servo_motion_brings_all_joints_to_rest_together():
-    # As servoStop(a): the fastest joint decelerates at a, the others in proportion (one line).
-    a = 10.0
+    # As servoStop(a) = stopl(a) in ur_rtde's script: the TCP decelerates at a [m/s^2], all
+    # joints in proportion (one line in joint space), so they stop together after |v_tcp| / a.
+    a = 2.0
     backend = SimBackend(stop_deceleration=a)
     backend.connect()
     qd = np.array([0.4, -0.2, 0.3, 0.1, -0.4, 0.2])
@@ -176,12 +175,13 @@ def test_stop_after_servo_motion_brings_all_joints_to_rest_together():
         backend.servo_j(q)
         backend.wait_period()
     start = backend.read_state().q
-    trace = _stop_trace(backend, periods=60)
+    t_stop = np.linalg.norm(ur5e.jacobian(start)[:3] @ qd) / a
+    trace = _stop_trace(backend, periods=int(t_stop / backend.period) + 60)
     qs = np.array([q for _, q, _ in trace])
     travel = qs[-1] - start
-    # Rest-to-rest distance of each joint at deceleration a |qd_i| / max|qd|: qd_i * t_stop / 2.
-    np.testing.assert_allclose(travel, qd * (0.4 / a) / 2, atol=0.003)
-    n = int(round(0.4 / a / backend.period))
+    # Rest-to-rest distance of each joint at constant deceleration: qd_i * t_stop / 2.
+    np.testing.assert_allclose(travel, qd * t_stop / 2, atol=0.003)
+    n = int(round(t_stop / backend.period))
     assert max(s for _, _, s in trace[n + 3:]) < 0.01
     with pytest.raises(ValueError, match='stop_deceleration'):
         SimBackend(stop_deceleration=0.0)
@@ -200,17 +200,152 @@ def test_speed_l_rotates_about_the_commanded_axis(backend):
     np.testing.assert_allclose(end.tcp_position, start.tcp_position, atol=2e-3)
 
 
-def test_real_time_mode_keeps_wall_clock_pace():
+def test_real_time_mode_sleeps_to_a_deadline_one_period_apart(monkeypatch):
+    # The pacing logic on a fake clock (a wall-clock window would be flaky on a loaded machine;
+    # bench_sim measures the real pace): each step sleeps until the next 2 ms deadline, the loop's
+    # own run time (1.5 ms here) is absorbed, and 10 periods late it restarts instead of bursting.
+    from skillblend_sim import sim_backend
+
+    clock = {'now': 100.0}
+    monkeypatch.setattr(sim_backend.time, 'monotonic', lambda: clock['now'])
+    monkeypatch.setattr(sim_backend.time, 'sleep', lambda s: clock.__setitem__('now', clock['now'] + s))
     backend = SimBackend(real_time=True)
     backend.connect()
-    start = time.monotonic()
-    _hold(backend, 0.5)
-    elapsed = time.monotonic() - start
-    assert elapsed == pytest.approx(0.5, abs=0.06)
+    start = clock['now']
+    for _ in range(250):
+        clock['now'] += 0.0015  # the loop's own work
+        backend.hold()
+        backend.wait_period()
+    # the first deadline is one period after the first call (after 1.5 ms of work)
+    assert clock['now'] - start == pytest.approx(0.0015 + 0.5, abs=1e-9)
+    clock['now'] += 1.0  # a long stall: no catch-up burst afterwards
+    before = clock['now']
+    backend.hold()
+    backend.wait_period()
+    assert clock['now'] - before == pytest.approx(0.002, abs=1e-9)
     backend.real_time = False
-    start = time.monotonic()
+    before = clock['now']
     _hold(backend, 0.5)
-    assert time.monotonic() - start < elapsed
+    assert clock['now'] == before  # fast mode never sleeps
+
+
+def _servo_line(backend, qd, seconds):
+    q = backend.read_state().q.copy()
+    for _ in range(int(round(seconds / backend.period))):
+        q = q + qd * backend.period
+        backend.servo_j(q)
+        backend.wait_period()
+    return q
+
+
+def test_protective_stop_on_request_brakes_the_arm_and_refuses_commands(backend):
+    from skillblend_driver.robot_interface import CommandRefusedError
+
+    qd = np.array([0.5, 0, 0, 0, 0, 0])
+    _servo_line(backend, qd, 0.3)
+    applied = backend.set_fault('protective_stop', True)
+    assert not applied.is_set()  # takes effect at the next step, as on the controller
+    backend.wait_period()
+    assert applied.is_set() and applied.sim_time == pytest.approx(0.300)  # the step from 0.300 s
+    state = backend.read_state()
+    assert state.safety_mode == 3 and not state.program_running and 'protective stop' in state.fault
+    with pytest.raises(CommandRefusedError, match='servoJ returned false'):
+        backend.servo_j(state.q)
+    with pytest.raises(CommandRefusedError, match='speedL returned false'):
+        backend.speed_l(np.zeros(6), 0.5)
+    assert backend.refused_commands == 2
+    for _ in range(200):  # nobody commands: the controller brakes on its own, then holds
+        backend.wait_period()
+    q_stopped = backend.read_state().q
+    for _ in range(100):
+        backend.wait_period()
+    assert np.abs(backend.read_state().qd).max() < 1e-3
+    np.testing.assert_allclose(backend.read_state().q, q_stopped, atol=1e-4)
+    # cleared: the script must be restarted before anything moves again
+    backend.set_fault('protective_stop', False)
+    backend.wait_period()
+    assert 'control script is not running' in backend.read_state().fault
+    assert backend.restart_script()
+    assert backend.read_state().fault is None
+    backend.servo_j(backend.read_state().q)
+
+
+def test_excessive_contact_force_raises_a_protective_stop():
+    backend = SimBackend(protective_stop_force=50.0)
+    backend.connect()
+    backend.apply_external_wrench([0.0, 0.0, -40.0, 0.0, 0.0, 0.0])
+    _hold(backend, 0.2)
+    assert backend.read_state().fault is None
+    backend.apply_external_wrench([0.0, 0.0, -60.0, 0.0, 0.0, 0.0])
+    for _ in range(100):
+        backend.wait_period()
+        if backend.read_state().fault:
+            break
+    state = backend.read_state()
+    assert state.safety_mode == 3
+    assert 'contact force' in backend.faults.reason and '> 50 N' in backend.faults.reason
+
+
+def test_emergency_stop_powers_off_until_cleared(backend):
+    backend.set_fault('emergency_stop', True)
+    backend.wait_period()
+    state = backend.read_state()
+    assert (state.safety_mode, state.robot_mode) == (7, 3)
+    assert 'emergency stop' in state.fault
+    assert not backend.restart_script()  # nothing starts while stopped
+    backend.set_fault('emergency_stop', False)
+    backend.wait_period()
+    assert backend.restart_script() and backend.read_state().fault is None
+
+
+def test_lost_connection_and_reconnect(backend):
+    backend.set_fault('connection_lost', True)
+    backend.wait_period()
+    assert not backend.read_state().connected
+    assert 'connection' in backend.read_state().fault
+    assert not backend.reconnect()
+    with pytest.raises(ConnectionError):
+        backend.servo_j(ur5e.HOME)
+    backend.set_fault('connection_lost', False)
+    backend.wait_period()
+    assert backend.reconnect() and backend.read_state().connected
+    assert 'control script is not running' in backend.read_state().fault  # the watchdog stopped it
+    assert backend.restart_script() and backend.read_state().fault is None
+
+
+def test_speed_slider_scales_servo_progress_and_is_reported():
+    # servoJ at slider s covers s of the way to each new setpoint per period: a stream that
+    # ignores the scaling lags behind; one slowed by s (the scaled JTC) is followed closely.
+    short = {}
+    for slider in (1.0, 0.5):
+        backend = SimBackend(speed_slider=slider)
+        backend.connect()
+        assert backend.read_state().speed_scaling == slider
+        q = _servo_line(backend, np.full(6, 0.5), 0.4)
+        _hold(backend, 0.5)
+        short[slider] = np.max(q - backend.read_state().q)
+    # it stops short by the steady lag of its reference, (1 - s) / s x the 1 mrad step per period
+    assert abs(short[1.0]) < 2e-4
+    assert short[0.5] == pytest.approx(0.5 * 0.002 * (1 - 0.5) / 0.5, rel=0.2)
+    with pytest.raises(ValueError, match='speed slider'):
+        SimBackend(speed_slider=1.5)
+
+
+def test_tcp_offset_moves_the_reported_pose_and_the_speed_l_point():
+    offset = np.array([0.0, 0.0, 0.236, 0.0, 0.0, 0.0])
+    backend = SimBackend(tcp_offset=offset)
+    backend.connect()
+    state = backend.read_state()
+    T = ur5e.forward_kinematics(state.q)
+    np.testing.assert_allclose(state.tcp_position, T[:3, 3] + T[:3, :3] @ offset[:3], atol=2e-3)
+    # a pure rotation of the TCP keeps the tool tip in place (the flange swings around it)
+    start = state.tcp_position
+    for _ in range(300):
+        backend.speed_l(np.array([0.0, 0.0, 0.0, 0.3, 0.0, 0.0]), 1.0)
+        backend.wait_period()
+    state = backend.read_state()
+    assert np.linalg.norm(state.tcp_position - start) < 3e-3
+    assert np.linalg.norm(ur5e.flange_pose(state.q)[0] - ur5e.flange_pose(ur5e.HOME)[0]) > 0.02
 
 
 def test_gripper_closes_and_opens(backend):
