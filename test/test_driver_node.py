@@ -15,7 +15,7 @@ pytest.importorskip('skillblend_sim.sim_backend')
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
+from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 from skillblend_driver import conversions, ur5e  # noqa: E402
 from skillblend_msgs.action import ExecuteTrajectory  # noqa: E402
@@ -108,13 +108,13 @@ def test_joint_states_at_500hz_with_consistent_tcp_pose(launch_node, ros_node):
     listener.spin(0.5)
     start = len(listener.joint_times)
     listener.spin(2.0)
-    times = np.array(listener.joint_times[start:])
-    rate = (len(times) - 1) / (times[-1] - times[0])
-    # ~500 Hz: the typical gap between the driver's stamps is the 2 ms period. (Bounds leave room
-    # for a loaded shared machine; bench_driver measures the rate and the p99 gap.)
+    # One message per 2 ms control period of the (simulated) clock, none skipped or doubled; the
+    # wall-clock rate and the p99 gap under load are bench_driver's to measure, not a test's.
     stamps = np.array(listener.stamps[start:])
-    assert 0.0015 < np.median(np.diff(stamps)) < 0.0025
-    assert 300 < rate < 600, f'/joint_states at {rate:.0f} Hz'
+    gaps = np.diff(stamps)
+    assert len(stamps) > 100
+    np.testing.assert_allclose(np.median(gaps), 0.002, atol=1e-6)
+    assert np.all(gaps > 0)
     assert listener.names == list(ur5e.JOINT_NAMES)
     np.testing.assert_allclose(listener.q[-1], ur5e.HOME, atol=2e-3)  # the sim starts at HOME and holds
     position, _ = conversions.pose_to_arrays(listener.pose)
@@ -182,6 +182,8 @@ def test_twist_moves_tcp_in_commanded_direction_and_watchdog_stops_it(launch_nod
     start_driver(launch_node, **{'sim.real_time': True})
     listener = Listener(ros_node)
     listener.wait_ready()
+    assert call_service(ros_node, ros_node.create_client(SetBool, '/driver/enable_twist'),
+                        SetBool.Request(data=True)).success
     start, _ = conversions.pose_to_arrays(listener.pose)
     start_stamp = _seconds(listener.pose.header.stamp)
     pub = ros_node.create_publisher(TwistStamped, '/cmd_twist', 10)
@@ -225,6 +227,8 @@ def test_remapped_twist_topic_and_renamed_node_reach_the_command_thread(launch_n
         listener.spin(0.05)  # graph discovery
     names = ros_node.get_node_names()
     assert 'arm_driver' in names and '_arm_driver_commands' in names and 'driver' not in names, names
+    assert call_service(ros_node, ros_node.create_client(SetBool, '/arm_driver/enable_twist'),
+                        SetBool.Request(data=True)).success
     ignored = ros_node.create_publisher(TwistStamped, '/cmd_twist', 10)
     twist = conversions.array_to_twist([0.0, 0.0, 0.05, 0.0, 0.0, 0.0], frame_id='base')
     for _ in range(40):
@@ -327,14 +331,13 @@ def test_sigint_exits_cleanly_and_real_time_switch_at_run_time(launch_node, ros_
     assert response.results[0].successful
     # Take what real time queued up first: the count below is of what fast mode published.
     listener.spin(0.3)
-    # Fast mode: 4 s of motion take less wall clock than in real time (typically ~1 s).
+    # Fast mode: every step of the 4 s is in the result (how much faster than the wall clock it
+    # runs is bench_driver's to measure), but /joint_states stays at most ~500 Hz of wall clock.
     t0 = time.monotonic()
     n0 = len(listener.joint_times)
     accepted, result, _, _ = execute(ros_node, cosine_trajectory(listener.q[-1], [0.2] * 6, 4.0))
     wall = time.monotonic() - t0
     assert result.success, result.message
-    assert wall < 3.6
-    # Every step is in the result, but /joint_states stays at most ~500 Hz of wall clock.
     assert len(result.executed.points) >= 2000
     assert len(listener.joint_times) - n0 < 550 * wall + 20
     read_only = call_service(ros_node, client, SetParameters.Request(parameters=[

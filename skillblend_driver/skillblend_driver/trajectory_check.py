@@ -241,30 +241,34 @@ def check_commanded_path(trajectory, start_q, start_qd=None, period=ur5e.CONTROL
     faded = streamer.blend_time if np.any(streamer.offset != 0.0) else 0.0
     start_end = float(trajectory.t[0]) if trajectory.t[0] > 0 else faded
 
-    def where(time):
-        if time <= 0.0:
+    def where(first, last):
+        """The part of the path a window of samples from ``first`` to ``last`` [s] lies in."""
+        if first < -1e-9:
             return 'from the current motion of the arm into the trajectory'
-        if time <= start_end + 1e-9:
+        if first < start_end - 1e-9:
             return 'in the move from the current joint state to the first point'
-        if time > trajectory.duration + 1e-9:
+        if last > trajectory.duration + 1e-9:
             return 'at the end (the arm holds the last point)'
         return 'along the trajectory'
 
-    def refuse(name, values, limits, unit, at, measured):
+    def refuse(name, values, limits, unit, first, span, measured):
         over = np.abs(values) - limits
         if np.any(over > 1e-9):
             i, j = np.unravel_index(np.argmax(over), over.shape)
             raise TrajectoryError(
-                f'{name} limit exceeded {where(at[i])}: {ur5e.JOINT_NAMES[j]} reaches {values[i, j]:.4g} {unit} at '
-                f't = {at[i]:.4f} s ({measured}; limit +-{limits[j]:.4g} {unit})')
+                f'{name} limit exceeded {where(first[i], first[i] + span)}: {ur5e.JOINT_NAMES[j]} reaches '
+                f'{values[i, j]:.4g} {unit} at t = {first[i] + 0.5 * span:.4f} s ({measured}; limit '
+                f'+-{limits[j]:.4g} {unit})')
 
     v = np.diff(path, axis=0) / period
-    refuse('velocity', v, velocity_limits, 'rad/s', times[1:], f'setpoint steps at the {period * 1e3:g} ms period')
+    refuse('velocity', v, velocity_limits, 'rad/s', times[:-1], period,
+           f'setpoint steps at the {period * 1e3:g} ms period')
     k = int(round(1.0 / (SMOOTHNESS_RATE * period)))
     h = k * period
     if len(path) > 3 * k:
         a = (path[2 * k:] - 2 * path[k:-k] + path[:-2 * k]) / h ** 2
-        refuse('acceleration', a, acceleration_limits, 'rad/s^2', times[k:-k], f'measured at {SMOOTHNESS_RATE:g} Hz')
+        refuse('acceleration', a, acceleration_limits, 'rad/s^2', times[:-2 * k], 2 * h,
+               f'measured at {SMOOTHNESS_RATE:g} Hz')
         j = (path[3 * k:] - 3 * path[2 * k:-k] + 3 * path[k:-2 * k] - path[:-3 * k]) / h ** 3
-        refuse('jerk', j, JERK_TOLERANCE * np.asarray(jerk_limits), 'rad/s^3', times[k:-2 * k] + 0.5 * h,
+        refuse('jerk', j, JERK_TOLERANCE * np.asarray(jerk_limits), 'rad/s^3', times[:-3 * k], 3 * h,
                f'measured at {SMOOTHNESS_RATE:g} Hz, {JERK_TOLERANCE:g} x the UR5e jerk ceiling')
