@@ -41,9 +41,14 @@ CONTRACT = {
     'srv/SetGripper.Request': {'position': 'double'},
     'srv/SetGripper.Response': {'success': 'boolean', 'message': 'string'},
     'action/ExecuteTrajectory.Goal': {'trajectory': 'trajectory_msgs/JointTrajectory'},
-    'action/ExecuteTrajectory.Result': {'success': 'boolean', 'message': 'string', 'max_tracking_error': 'double'},
+    'action/ExecuteTrajectory.Result': {'success': 'boolean', 'message': 'string', 'max_tracking_error': 'double',
+                                        'goal_error': 'double', 'goal_tolerance': 'double'},
     'action/ExecuteTrajectory.Feedback': {'progress': 'double', 'time_from_start': 'double',
-                                          'tracking_error': 'double'},
+                                          'tracking_error': 'double', 'speed_scaling': 'double'},
+    'msg/RobotStatus': {'robot_mode': 'int8', 'safety_mode': 'int8', 'program_running': 'boolean',
+                        'speed_scaling': 'double', 'connected': 'boolean', 'ready': 'boolean', 'fault': 'string'},
+    'srv/SetSimFault.Request': {'fault': 'string', 'active': 'boolean'},
+    'srv/SetSimFault.Response': {'success': 'boolean', 'message': 'string', 'sim_time': 'double'},
 }
 
 

@@ -388,3 +388,62 @@ def test_reset_and_object_poses(backend):
     assert backend.read_state().time == 0.0
     shifted = SimBackend(object_a_offset=(0.0, 0.03, 0.0))
     np.testing.assert_allclose(shifted.object_poses()['object_a'][0], g.object_a.position + [0, 0.03, 0])
+
+
+class _CountingSim(SimBackend):
+    """Records the sim time of every servo_j the driver's loop sends."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.servo_times = []
+
+    def servo_j(self, q):
+        self.servo_times.append(self.data.time)
+        super().servo_j(q)
+
+
+def _cosine_job(q0, delta, duration, current):
+    from skillblend_driver.control_loop import TrajectoryJob
+    from skillblend_driver.trajectory_check import check_trajectory
+
+    t = np.linspace(0.0, duration, int(duration * 50) + 1)
+    w = np.pi / duration
+    delta = np.asarray(delta, dtype=float)
+    q = q0 + 0.5 * (1 - np.cos(w * t))[:, None] * delta
+    qd = 0.5 * w * np.sin(w * t)[:, None] * delta
+    qdd = 0.5 * w ** 2 * np.cos(w * t)[:, None] * delta
+    return TrajectoryJob(check_trajectory(ur5e.JOINT_NAMES, t, q, qd, qdd, current_q=current), start_q=current)
+
+
+def test_driver_loop_sends_no_setpoint_after_a_protective_stop_and_runs_the_next_after_clearing():
+    from skillblend_driver.control_loop import ControlLoop, LoopOptions
+
+    backend = _CountingSim()
+    backend.connect()
+    loop = ControlLoop(backend, LoopOptions(reconnect_interval=0.0))
+    loop.run_cycle()
+    job = _cosine_job(ur5e.HOME, [0.4] * 6, 2.0, loop.start_reference())
+    assert loop.submit(job) == ''
+    for _ in range(300):
+        loop.run_cycle()
+    applied = backend.set_fault('protective_stop', True)
+    while not job.done.is_set():
+        loop.run_cycle()
+    assert job.status == 'aborted' and 'protective stop' in job.message
+    # the step from applied.sim_time stops the controller; the next cycle reads it and sends nothing
+    assert max(backend.servo_times) <= applied.sim_time + 1e-9
+    assert backend.refused_commands == 0
+    for _ in range(200):
+        loop.run_cycle()
+    assert max(backend.servo_times) <= applied.sim_time + 1e-9  # nothing while stopped
+    assert np.abs(backend.read_state().qd).max() < 1e-3  # braked to rest on its own
+    backend.set_fault('protective_stop', False)
+    for _ in range(3):
+        loop.run_cycle()  # cleared, script re-uploaded by the loop
+    assert loop.fault is None
+    nxt = _cosine_job(backend.read_state().q, [-0.2] * 6, 1.0, loop.start_reference())
+    assert loop.submit(nxt) == ''
+    while not nxt.done.is_set():
+        loop.run_cycle()
+    assert nxt.status == 'succeeded', nxt.message
+    assert nxt.goal_error <= loop.options.goal_tolerance
