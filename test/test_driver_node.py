@@ -189,8 +189,9 @@ def test_twist_moves_tcp_in_commanded_direction_and_watchdog_stops_it(launch_nod
     pub = ros_node.create_publisher(TwistStamped, '/cmd_twist', 10)
     direction = np.array([0.6, 0.0, -0.8])
     speed = 0.05
-    deadline = time.monotonic() + 1.0
-    while time.monotonic() < deadline:
+    # Twist for 1 s of SIMULATED time (a loaded machine lets the sim fall behind the wall clock).
+    deadline = time.monotonic() + 60.0
+    while _seconds(listener.pose.header.stamp) - start_stamp < 1.0 and time.monotonic() < deadline:
         pub.publish(conversions.array_to_twist(np.concatenate([speed * direction, np.zeros(3)]), frame_id='base'))
         listener.spin(0.01)
     moving, _ = conversions.pose_to_arrays(listener.pose)
@@ -202,7 +203,7 @@ def test_twist_moves_tcp_in_commanded_direction_and_watchdog_stops_it(launch_nod
     # At 0.05 m/s after the 0.1 s ramp (0.5 m/s^2), for the *simulated* time the twists lasted
     # (stamps are sim time: a loaded machine lets the sim fall behind the wall clock), and nowhere else.
     expected = speed * max(twisted - 0.05, 0.0)
-    assert twisted > 0.3, f'the sim advanced only {twisted:.3f} s while twisting for 1 s'
+    assert twisted >= 1.0, f'the sim advanced only {twisted:.3f} s in 60 s of twisting'
     assert 0.6 * expected < moved @ direction < 1.2 * expected + 0.005, (moved @ direction, expected, twisted)
     assert np.linalg.norm(moved - (moved @ direction) * direction) < 0.1 * (moved @ direction)
     # After the last command the arm stops: it coasts less than the watchdog time (50 ms) plus the
