@@ -5,7 +5,7 @@ lfd:
     data_dir: ""               # the only folder demo bags may be read from; empty = reading demos is refused
     seed: 0                    # [1] seed of the GMM k-means++ initialisation (results are deterministic per seed)
     dmp:
-      n_basis: 10              # [1] basis functions per dimension (request n_basis 0 uses this)
+      n_basis: 20              # [1] basis functions per dimension (request n_basis 0 uses this)
       alpha_y: 48.0            # [1] transformation-system gain
       beta_y: 12.0             # [1] = alpha_y / 4: critically damped
       alpha_x: 4.605170185988091  # [1] canonical decay, -ln(0.01): x(tau) = 0.01
@@ -17,3 +17,6 @@ lfd:
       dtw: false               # GMR input phase by DTW alignment to the medoid demo (else t / duration per demo)
     trim:
       threshold: 0.002         # [rad] a sample is idle while within this of the demo's first / last pose
+    smoothing:
+      time_constant: 0.25      # [s] minimum-jerk smoothing of learned skills (cut-off 1 / (2 pi T) = 0.64 Hz; 0 = off);
+                               # trim_idle keeps this much rest at each end

@@ -7,7 +7,9 @@ Quaternions are (x, y, z, w). The orientation system (Ude et al.), with ``eta = 
 
 ``2 log(g * conj(q))`` is the rotation vector of ``g q^-1`` (world frame). The orientation forcing
 term is ``sum w phi / sum phi * x`` without goal scaling (scaling a rotation-vector amplitude per
-axis is not meaningful). Integration uses the exponential map, so the quaternion stays unit norm.
+axis is not meaningful). Integration uses the exponential map, so the quaternion stays unit norm,
+by semi-implicit Euler sub-steps of at most ``tau * dmp.MAX_SUBSTEP`` whatever the sample period:
+the scheme is unstable for steps above about 0.034 tau (the stiff gains alpha_y beta_y / tau^2).
 
 References
 ----------
@@ -25,10 +27,12 @@ from skillblend_lfd.dmp import (
     DEFAULT_BETA_Y,
     DEFAULT_N_BASIS,
     DMP,
+    MAX_SUBSTEP,
     _check,
     basis_centers_widths,
     fit_dmp,
     forcing_features,
+    time_grid,
 )
 
 
@@ -107,23 +111,26 @@ class QuaternionDMP:
         dt = self.dt if dt is None else float(dt)
         if not (tau > 0 and dt > 0):
             raise ValueError('duration and dt must be positive')
-        n = max(int(round(tau / dt)), 1) + 1
-        t = np.linspace(0.0, tau, n)
-        h = t[1] - t[0]
+        t = time_grid(tau, dt)
+        tau = t[-1]
+        n_sub = max(int(np.ceil(dt / (MAX_SUBSTEP * tau))), 1)
+        h = dt / n_sub
+        ts = np.arange((len(t) - 1) * n_sub + 1) * h           # the sub-step grid; every n_sub-th is a sample
         centers, widths = basis_centers_widths(self.weights.shape[0], self.alpha_x)
-        f = forcing_features(np.exp(-self.alpha_x * t / tau), centers, widths) @ self.weights
+        f = forcing_features(np.exp(-self.alpha_x * ts / tau), centers, widths) @ self.weights
         G = Rotation.from_quat(g)
         R = Rotation.from_quat(q0)
         omega = np.zeros(3)
-        quats = np.empty((n, 4))
-        omegas = np.empty((n, 3))
-        domegas = np.empty((n, 3))
+        quats = np.empty((len(t), 4))
+        omegas = np.empty((len(t), 3))
+        domegas = np.empty((len(t), 3))
         # Semi-implicit Euler on omega, exponential map on the rotation (stays on SO(3)).
-        for k in range(n):
-            quats[k] = R.as_quat()
+        for j in range(len(ts)):
             err = (G * R.inv()).as_rotvec()
-            domega = (self.alpha_y * (self.beta_y * err - tau * omega) + f[k]) / tau ** 2
-            omegas[k], domegas[k] = omega, domega
+            domega = (self.alpha_y * (self.beta_y * err - tau * omega) + f[j]) / tau ** 2
+            if j % n_sub == 0:
+                k = j // n_sub
+                quats[k], omegas[k], domegas[k] = R.as_quat(), omega, domega
             omega = omega + domega * h
             R = Rotation.from_rotvec(omega * h) * R
         return t, continuous_quaternions(quats), omegas, domegas
@@ -183,11 +190,12 @@ class CartesianDMP:
         """
         ps, qs = (None, None) if start is None else start
         pg, qg = (None, None) if goal is None else goal
-        t, p, _, _ = self.position.rollout(ps, pg, duration, dt)
+        t, p, _, _ = self.position.rollout(ps, pg, duration, dt, settle=False)   # same samples as orientation
         _, q, _, _ = self.orientation.rollout(qs, qg, duration, dt)
         return t, p, q
 
 
-def fit_cartesian_dmp(t, position, quat, n_basis=DEFAULT_N_BASIS, **kwargs):
-    """Fit position (n, 3) [m] and orientation (n, 4) DMPs on the same demo."""
-    return CartesianDMP(fit_dmp(t, position, n_basis, **kwargs), fit_quaternion_dmp(t, quat, n_basis, **kwargs))
+def fit_cartesian_dmp(t, position, quat, n_basis=DEFAULT_N_BASIS, smoothing=0.0, **kwargs):
+    """Fit position (n, 3) [m] and orientation (n, 4) DMPs on the same demo (``smoothing`` [s]: position only)."""
+    return CartesianDMP(fit_dmp(t, position, n_basis, smoothing=smoothing, **kwargs),
+                        fit_quaternion_dmp(t, quat, n_basis, **kwargs))

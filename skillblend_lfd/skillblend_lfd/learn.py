@@ -10,7 +10,8 @@ from skillblend_lfd.dmp import DEFAULT_N_BASIS, fit_dmp
 from skillblend_lfd.gmm import DEFAULT_N_COMPONENTS, fit_gmm, fit_gmm_bic
 from skillblend_lfd.phase import dtw_phase, medoid, phase
 from skillblend_lfd.skills import CartesianDMPSkill, GMRSkill, JointDMPSkill
-from skillblend_lfd.trim import idle_bounds
+from skillblend_lfd.smoothing import DEFAULT_TIME_CONSTANT
+from skillblend_lfd.trim import DEFAULT_MARGIN, idle_bounds
 
 METHODS = ('dmp', 'gmr')
 SPACES = ('joint', 'cartesian')
@@ -32,6 +33,7 @@ class LearnOptions:
     dtw: bool = False          # GMR: phase by DTW alignment to the medoid demo instead of time / duration
     dmp_params: dict = field(default_factory=dict)   # alpha_y, beta_y, alpha_x
     trim_threshold: float = 2e-3
+    smoothing: float = DEFAULT_TIME_CONSTANT   # [s] minimum-jerk smoothing time constant (0 = off)
 
 
 @dataclass
@@ -101,7 +103,9 @@ def learn(demos, options):
             if source != 'tcp_pose':
                 notes.append(f'{d.path}: no /tcp_pose, pose from forward kinematics')
         if o.trim_idle:
-            tr = idle_bounds(t, q, o.trim_threshold)
+            # Keep one smoothing time constant of rest at each end: room for the minimum-jerk fit to
+            # start and stop smoothly (measured on Down_B: RMS jerk 3.5 rad/s^3 with 0.05 s, 1.7 with 0.25 s).
+            tr = idle_bounds(t, q, o.trim_threshold, max(DEFAULT_MARGIN, o.smoothing))
             t, q, y = t[tr.start:tr.stop], q[tr.start:tr.stop], y[tr.start:tr.stop]
             removed.append((tr.removed_start, tr.removed_end))
         series.append(_Series(t - t[0], y, q))
@@ -140,13 +144,14 @@ def _learn_dmp(series, dt, o):
     if len(t) < max(3, o.n_basis):
         raise ValueError(f'demo {idx} has {len(t)} samples, fewer than the {o.n_basis} basis functions')
     if o.space == 'joint':
-        model = JointDMPSkill(fit_dmp(t, y, o.n_basis, **o.dmp_params))
+        model = JointDMPSkill(fit_dmp(t, y, o.n_basis, smoothing=o.smoothing, **o.dmp_params))
         errors = []
         for d in series:
             tt, yy, _, _ = model.dmp.rollout(d.y[0], d.y[-1], d.t[-1], dt)
             errors.append(_interp(tt, yy, d.t) - d.y)
     else:
-        model = CartesianDMPSkill(fit_cartesian_dmp(t, y[:, :3], y[:, 3:], o.n_basis, **o.dmp_params),
+        model = CartesianDMPSkill(fit_cartesian_dmp(t, y[:, :3], y[:, 3:], o.n_basis, smoothing=o.smoothing,
+                                                    **o.dmp_params),
                                   s.q[0], s.q[-1])
         errors = []
         for d in series:
@@ -181,10 +186,18 @@ def _learn_gmr(series, dt, o, notes):
     notes.append(f'GMM K={gmm.n_components}, {gmm.n_iter} EM iterations, '
                  f'log-likelihood {gmm.log_likelihood:.4g} per sample')
     duration = float(np.mean([s.t[-1] for s in series]))
-    model = GMRSkill(gmm, duration, dt, o.space, quat_ref, series[0].q[0] if o.space == 'cartesian' else None)
+    model = GMRSkill(gmm, duration, dt, o.space, quat_ref, series[0].q[0] if o.space == 'cartesian' else None,
+                     o.smoothing)
+    if o.smoothing > 0:
+        grid = np.linspace(0.0, 1.0, 501)
+        raw, cov = model.gmr.predict(grid)
+        sd = np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
+        dev = np.abs(model.mean(grid)[0] - raw) / sd
+        notes.append(f'minimum-jerk fit (time constant {o.smoothing:g} s) inside the Sigma(t) tube: '
+                     f'RMS {np.sqrt(np.mean(dev ** 2)):.2f} sigma, max {dev.max():.2f} sigma from the GMR mean')
     errors = []
     for p, y in zip(phases, outputs):
-        mean = model.gmr.predict(p, covariance=False)
+        mean = model.mean(p)[0]
         errors.append((mean - y)[:, :3] if o.space == 'cartesian' else mean - y)
     return model, _rms(errors), gmm.n_components
 

@@ -11,14 +11,17 @@ import pathlib
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+from threadpoolctl import threadpool_limits
 
 from skillblend_driver import ur5e
 from skillblend_driver.conversions import arrays_to_joint_trajectory, float64_sequence
 from skillblend_driver.node_main import spin_node
 from skillblend_lfd.bag_io import BagError, read_demo_bag
 from skillblend_lfd.demo_paths import RequestError, resolve_demos
+from skillblend_lfd.dmp import DEFAULT_N_BASIS
 from skillblend_lfd.learn import METHODS, LearnOptions, learn
 from skillblend_lfd.skill_library import SkillError, SkillLibrary, check_name
+from skillblend_lfd.smoothing import DEFAULT_TIME_CONSTANT
 from skillblend_msgs.msg import SkillInfo
 from skillblend_msgs.srv import GenerateSkill, LearnSkill, ListSkills
 
@@ -50,7 +53,7 @@ class LfdNode(Node):
         self.skill_dir = declare('skill_dir', 'skills', 'skill library folder (created if missing)')
         self.data_dir = declare('data_dir', '', 'the only folder demos may be read from')
         self.seed = declare('seed', 0, 'seed of the GMM initialisation')
-        self.n_basis = declare('dmp.n_basis', 10, 'DMP basis functions per dimension')
+        self.n_basis = declare('dmp.n_basis', DEFAULT_N_BASIS, 'DMP basis functions per dimension')
         self.dmp_params = {
             'alpha_y': declare('dmp.alpha_y', 48.0, 'DMP transformation-system gain alpha_y [1]'),
             'beta_y': declare('dmp.beta_y', 12.0, 'DMP gain beta_y [1] (alpha_y / 4 = critical damping)'),
@@ -61,6 +64,8 @@ class LfdNode(Node):
         self.bic_candidates = declare('gmm.bic_candidates', [2, 4, 6, 8, 10, 12], 'K values tried by BIC')
         self.dtw = declare('gmr.dtw', False, 'GMR phase by DTW alignment to the medoid demo (else time / duration)')
         self.trim_threshold = declare('trim.threshold', 2e-3, 'idle when within this of the rest pose [rad]')
+        self.smoothing = declare('smoothing.time_constant', DEFAULT_TIME_CONSTANT,
+                                 'minimum-jerk smoothing of the learned skills, cut-off 1 / (2 pi T) [s] (0 = off)')
         self.library = SkillLibrary(self.skill_dir)
         for error in self.library.errors:
             self.get_logger().warning(f'skipped stored skill {error}')
@@ -90,7 +95,8 @@ class LfdNode(Node):
                                    trim_idle=request.trim_idle, seed=self.seed, demo_index=marked,
                                    bic=self.bic and request.n_components == 0,
                                    bic_candidates=tuple(self.bic_candidates), dtw=self.dtw,
-                                   dmp_params=dict(self.dmp_params), trim_threshold=self.trim_threshold)
+                                   dmp_params=dict(self.dmp_params), trim_threshold=self.trim_threshold,
+                                   smoothing=self.smoothing)
             result = learn(demos, options)
             record = dict(result.summary, demos=[str(p.relative_to(pathlib.Path(self.data_dir).resolve()))
                                                  for p in paths])
@@ -154,4 +160,7 @@ class LfdNode(Node):
 
 
 def main(args=None):
-    return spin_node(LfdNode, args)
+    # Single-threaded BLAS: the products here are thin (K x 36 by 36 x n), and OpenBLAS' spinning
+    # thread pool on shared 2-core machines made EM 25x slower. Limited here, not on import.
+    with threadpool_limits(limits=1, user_api='blas'):
+        return spin_node(LfdNode, args)

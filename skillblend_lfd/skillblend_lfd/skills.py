@@ -11,6 +11,14 @@ and, for GMR, the conditional covariance Sigma(t). Models:
 - ``gmr`` / cartesian: GMM on [phase, position, rotation vector of q q_ref^-1]; IK as above,
   Sigma(t) mapped to joint space to first order, J^+ Sigma J^+T.
 
+GMR smoothing: the GMR mean switches slope where the component responsibilities hand over;
+with ``smoothing`` T > 0 [s] the skill follows instead the minimum-jerk fit of the mean inside
+the Sigma(t) tube (:func:`skillblend_lfd.smoothing.min_jerk_spline` over phase with the time
+constant T / taught duration and weights 1 / sigma_j^2(s)), at rest at both ends. Sigma(t) is the
+GMR's. Velocities and accelerations are the spline's exact derivatives.
+
+Samples are exactly ``dt`` apart: the duration is rounded to a multiple of ``dt``.
+
 GMR start/goal overrides: the mean is shifted by a smooth offset that is the start offset
 (start - m(0)) at phase 0 and the goal offset (goal - m(1)) at phase 1, blended by the
 minimum-jerk polynomial b(s) = 10 s^3 - 15 s^4 + 6 s^5 (zero slope and curvature at both ends, so
@@ -24,20 +32,18 @@ from scipy.spatial.transform import Rotation
 
 from skillblend_driver import ur5e
 from skillblend_lfd.cartesian_dmp import CartesianDMP, continuous_quaternions
-from skillblend_lfd.dmp import DMP, _check
+from skillblend_lfd.dmp import DMP, _check, min_jerk_reference, time_grid
 from skillblend_lfd.gmm import GMM
 from skillblend_lfd.gmr import GMR
+from skillblend_lfd.smoothing import min_jerk_spline
+
+#: Phase samples per second of taught duration on which the GMR mean is smoothed (>= 201).
+SMOOTHING_SAMPLES_PER_SECOND = 100
 
 
 def min_jerk_blend(s):
     """10 s^3 - 15 s^4 + 6 s^5 for phase ``s`` in [0, 1]."""
-    s = np.clip(s, 0.0, 1.0)
-    return s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
-
-
-def _grid(duration, dt):
-    n = max(int(round(duration / dt)), 1) + 1
-    return np.linspace(0.0, duration, n)
+    return min_jerk_reference(s)[0]
 
 
 def _derivatives(t, q):
@@ -125,13 +131,18 @@ class CartesianDMPSkill:
 
 
 class GMRSkill:
-    """GMR skill over phase. ``space`` 'joint' (outputs q) or 'cartesian' (position + rotvec about ``q_ref``)."""
+    """GMR skill over phase. ``space`` 'joint' (outputs q) or 'cartesian' (position + rotvec about ``q_ref``).
 
-    def __init__(self, gmm, duration, dt, space='joint', quat_ref=None, q_start=None):
+    ``smoothing`` [s]: time constant of the minimum-jerk fit inside the Sigma(t) tube (0 = the raw GMR mean).
+    """
+
+    def __init__(self, gmm, duration, dt, space='joint', quat_ref=None, q_start=None, smoothing=0.0):
         self.gmm, self.duration, self.dt, self.space = gmm, float(duration), float(dt), space
+        self.smoothing = float(smoothing)
         self.quat_ref = None if quat_ref is None else np.asarray(quat_ref, float)
         self.q_start = None if q_start is None else np.asarray(q_start, float)
         self.gmr = GMR(gmm, inputs=(0,))
+        self._spline = None
 
     def _pose(self, y):
         quat = (Rotation.from_rotvec(y[:, 3:]) * Rotation.from_quat(self.quat_ref)).as_quat()
@@ -141,37 +152,55 @@ class GMRSkill:
         p, quat = ur5e.flange_pose(q)
         return np.concatenate([p, (Rotation.from_quat(quat) * Rotation.from_quat(self.quat_ref).inv()).as_rotvec()])
 
+    def mean(self, s, derivatives=0):
+        """The skill's path over phase ``s`` (n,): smoothed mean (or the GMR mean) and its phase derivatives.
+
+        Returns a list of ``derivatives + 1`` arrays (n, n_out): y, dy/ds, d2y/ds2, ...
+        """
+        s = np.asarray(s, dtype=float)
+        if self.smoothing > 0:
+            if self._spline is None:
+                n = max(int(round(self.duration * SMOOTHING_SAMPLES_PER_SECOND)) + 1, 201)
+                grid = np.linspace(0.0, 1.0, n)
+                m, cov = self.gmr.predict(grid)
+                var = np.diagonal(cov, axis1=1, axis2=2)
+                self._spline = min_jerk_spline(grid, m, self.smoothing / self.duration,
+                                               weights=1.0 / np.maximum(var, 1e-12))
+            sc = np.clip(s, 0.0, 1.0)
+            return [self._spline.derivative(k)(sc) if k else self._spline(sc) for k in range(derivatives + 1)]
+        out = [self.gmr.predict(s, covariance=False)]
+        if derivatives:
+            # Central differences of the smooth map phase -> y (GMR is defined beyond [0, 1]).
+            h = 1e-3
+            yp, ym = self.gmr.predict(s + h, covariance=False), self.gmr.predict(s - h, covariance=False)
+            out += [(yp - ym) / (2.0 * h), (yp - 2.0 * out[0] + ym) / h ** 2][:derivatives]
+        return out
+
     def start_goal(self):
         if self.space == 'joint':
-            ends = self.gmr.predict(np.array([0.0, 1.0]), covariance=False)
+            ends = self.mean(np.array([0.0, 1.0]))[0]
             return ends[0], ends[1]
         return self.q_start, None
 
     def generate(self, start=None, goal=None, duration=None, dt=None):
         duration = self.duration if duration is None else float(duration)
         dt = self.dt if dt is None else float(dt)
-        t = _grid(duration, dt)
+        t = time_grid(duration, dt)
+        duration = t[-1]
         s = t / duration
-        mean, cov = self.gmr.predict(s)
+        _, cov = self.gmr.predict(s)
+        y, dy, ddy = self.mean(s, derivatives=2)
         # Offsets in the output space (joints, or pose coordinates for cartesian skills).
-        ends = self.gmr.predict(np.array([0.0, 1.0]), covariance=False)
-        d_start = np.zeros(mean.shape[1]) if start is None else (
+        ends = self.mean(np.array([0.0, 1.0]))[0]
+        d_start = np.zeros(y.shape[1]) if start is None else (
             np.asarray(start, float) if self.space == 'joint' else self._to_y(start)) - ends[0]
-        d_goal = np.zeros(mean.shape[1]) if goal is None else (
+        d_goal = np.zeros(y.shape[1]) if goal is None else (
             np.asarray(goal, float) if self.space == 'joint' else self._to_y(goal)) - ends[1]
-
-        def shifted(phase, m=None):
-            m = self.gmr.predict(phase, covariance=False) if m is None else m
-            b = min_jerk_blend(phase)[:, None]
-            return m + (1.0 - b) * d_start + b * d_goal
-
-        y = shifted(s, mean)
+        b, db, ddb = min_jerk_reference(s)
+        y = y + (1.0 - b)[:, None] * d_start + b[:, None] * d_goal
         if self.space == 'joint':
-            # Central differences of the smooth map phase -> y (GMR is defined beyond [0, 1]).
-            h = 1e-3
-            yp, ym = shifted(s + h), shifted(s - h)
-            qd = (yp - ym) / (2.0 * h * duration)
-            qdd = (yp - 2.0 * y + ym) / (h * duration) ** 2
+            qd = (dy + db[:, None] * (d_goal - d_start)) / duration
+            qdd = (ddy + ddb[:, None] * (d_goal - d_start)) / duration ** 2
             return Trajectory(t, y, qd, qdd, cov)
         p, quat = self._pose(y)
         q_seed = self.q_start if start is None else np.asarray(start, float)
@@ -182,22 +211,27 @@ class GMRSkill:
 
     def to_arrays(self):
         a = self.gmm.to_arrays()
-        a['params'] = np.array([self.duration, self.dt])
+        a['params'] = np.array([self.duration, self.dt, self.smoothing])
         if self.space == 'cartesian':
             a.update(quat_ref=self.quat_ref, q_start=self.q_start)
         return a
 
     @classmethod
     def from_arrays(cls, a, space='joint'):
+        """Rebuild; ``params`` is [duration, dt, smoothing] ([duration, dt] before smoothing: raw mean)."""
         gmm = GMM.from_arrays(a)
-        p = _check(a, 'params', 1, (2,))
-        if p[0] <= 0 or p[1] <= 0:
-            raise ValueError('duration and dt must be positive')
+        p = _check(a, 'params', 1)
+        if len(p) not in (2, 3):
+            raise ValueError(f'GMR params must hold duration, dt and smoothing, got {len(p)} values')
+        if p[0] <= 0 or p[1] <= 0 or (len(p) == 3 and p[2] < 0):
+            raise ValueError('duration and dt must be positive, smoothing >= 0')
+        smoothing = p[2] if len(p) == 3 else 0.0
         if space == 'cartesian':
             if gmm.means.shape[1] != 7:
                 raise ValueError('a cartesian GMR needs 7 columns (phase, position, rotation vector)')
-            return cls(gmm, p[0], p[1], space, _check(a, 'quat_ref', 1, (4,)), _check(a, 'q_start', 1, (6,)))
-        return cls(gmm, p[0], p[1], space)
+            return cls(gmm, p[0], p[1], space, _check(a, 'quat_ref', 1, (4,)), _check(a, 'q_start', 1, (6,)),
+                       smoothing)
+        return cls(gmm, p[0], p[1], space, smoothing=smoothing)
 
 
 def model_from_arrays(method, space, arrays):

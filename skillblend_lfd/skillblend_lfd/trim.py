@@ -5,6 +5,8 @@ import numpy as np
 
 #: Default motion threshold: a sample moves once it is this far from the resting pose [rad] or [m].
 DEFAULT_THRESHOLD = 2e-3
+#: Default rest kept at each end [s].
+DEFAULT_MARGIN = 0.05
 
 
 @dataclass
@@ -17,7 +19,7 @@ class TrimResult:
     removed_end: float
 
 
-def idle_bounds(t, y, threshold=DEFAULT_THRESHOLD, margin=0.05):
+def idle_bounds(t, y, threshold=DEFAULT_THRESHOLD, margin=DEFAULT_MARGIN):
     """Find the moving part of a demo.
 
     The idle start ends at the first sample whose max-abs deviation from the first sample exceeds

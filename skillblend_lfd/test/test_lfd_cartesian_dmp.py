@@ -1,5 +1,6 @@
 """Cartesian DMP: rotation-vector conversion across pi, unit quaternions, goal orientation reached."""
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
 from skillblend_lfd.cartesian_dmp import (
@@ -71,3 +72,16 @@ def test_cartesian_dmp_position_and_orientation():
     assert np.allclose(pp[-1], goal_p, atol=1e-3)
     assert np.abs(pp - p).max() < 0.1
     assert angle_between(qq[-1], R[-1].as_quat()) < 0.01
+
+
+def test_orientation_integration_is_stable_at_coarse_samples():
+    """dt / tau = 0.05 (above the explicit scheme's ~0.034 stability bound): sub-stepped, same motion."""
+    t, R = orientation_demo(duration=1.0)
+    d = fit_quaternion_dmp(t, rotvec_to_quaternions(R.as_rotvec()))
+    goal = (Rotation.from_rotvec([0.0, 0.3, 0.0]) * R[-1]).as_quat()
+    tf, qf, _, _ = d.rollout(goal=goal, dt=0.001)
+    tc, qc, _, _ = d.rollout(goal=goal, dt=0.05)
+    assert np.allclose(np.diff(tc), 0.05) and tc[-1] == pytest.approx(1.0)
+    fine = qf[np.round(tc / 0.001).astype(int)]
+    assert angle_between(qc, fine).max() < 1e-3
+    assert angle_between(qc[-1], goal) < 0.01

@@ -1,8 +1,16 @@
-"""Joint DMP: reproduction, moved goals, exact integration, temporal scaling, the g ~ y0 case."""
+"""Joint DMP: reproduction, moved goals, exact integration, temporal scaling, the g ~ y0 case,
+rest at both ends (no start transient, converged at the goal), samples exactly dt apart."""
 import numpy as np
 import pytest
 
-from skillblend_lfd.dmp import DMP, basis_centers_widths, fit_dmp, forcing_features
+from skillblend_lfd.dmp import (
+    DMP,
+    SETTLE_POSITION,
+    SETTLE_VELOCITY,
+    basis_centers_widths,
+    fit_dmp,
+    forcing_features,
+)
 
 
 def min_jerk(s):
@@ -22,16 +30,21 @@ def demo(n=1501, duration=3.0):
 
 
 def euler_rollout(d, y0, g, tau, h=1e-4):
-    """Independent integration of the ODE exactly as written, by explicit Euler at a small step."""
+    """Independent integration of the ODE as written in the module docstring, by explicit Euler
+    at a small step: canonical x' = -alpha_x x / tau, minimum-jerk reference r, gate 4 s (1 - s)."""
     c, w = basis_centers_widths(d.n_basis, d.alpha_x)
     scale = np.where(d.scale_mode, g - y0, d.scale)
-    y, z, x = y0.copy(), np.zeros_like(y0), 1.0
+    y, v, x = y0.copy(), np.zeros_like(y0), 1.0
     out = []
-    for _ in range(int(round(tau / h)) + 1):
+    for k in range(int(round(tau / h)) + 1):
         out.append(y.copy())
-        f = (forcing_features(np.array([x]), c, w) @ d.weights)[0] * scale
-        zd = (d.alpha_y * (d.beta_y * (g - y) - z) + f) / tau
-        y, z, x = y + z / tau * h, z + zd * h, x - d.alpha_x * x / tau * h
+        s = min(k * h / tau, 1.0)
+        r = y0 + (g - y0) * min_jerk(s)
+        rd = (g - y0) * 30 * s ** 2 * (1 - s) ** 2 / tau
+        rdd = (g - y0) * 60 * s * (1 - s) * (1 - 2 * s) / tau ** 2
+        f = (forcing_features(np.array([x]), c, w) @ d.weights)[0] / x * 4 * s * (1 - s) * scale
+        a = (d.alpha_y * (d.beta_y * (r - y) + tau * (rd - v)) + f) / tau ** 2 + rdd
+        y, v, x = y + v * h, v + a * h, x - d.alpha_x * x / tau * h
     return np.linspace(0, tau, len(out)), np.array(out)
 
 
@@ -45,10 +58,10 @@ def test_reproduces_its_demo_with_small_rmse_against_range():
     assert np.allclose(yy[-1], y[-1], atol=0.01 * np.ptp(y, axis=0).max())
 
 
-def test_default_ten_basis_functions_still_follow_the_demo():
+def test_default_basis_functions_still_follow_the_demo():
     t, y = demo()
     d = fit_dmp(t, y)
-    assert d.n_basis == 10 and d.alpha_y == 48 and d.beta_y == 12 and np.isclose(d.alpha_x, -np.log(0.01))
+    assert d.n_basis == 20 and d.alpha_y == 48 and d.beta_y == 12 and np.isclose(d.alpha_x, -np.log(0.01))
     _, yy, _, _ = d.rollout()
     assert np.all(np.sqrt(np.mean((yy - y) ** 2, axis=0)) < 0.05 * np.ptp(y, axis=0))
 
@@ -58,7 +71,7 @@ def test_rollout_matches_fine_euler_integration_of_the_ode():
     d = fit_dmp(t, y)
     g = y[-1] + np.array([0.1, -0.05, 0.1])
     te, ye = euler_rollout(d, y[0], g, d.tau)
-    tt, yy, _, _ = d.rollout(goal=g, dt=0.01)
+    tt, yy, _, _ = d.rollout(goal=g, dt=0.01, settle=False)
     ye_at = np.column_stack([np.interp(tt, te, ye[:, i]) for i in range(3)])
     assert np.abs(yy - ye_at).max() < 2e-3   # Euler's own error at h = 1e-4 dominates
 
@@ -148,3 +161,30 @@ def test_bad_demos_are_rejected():
         fit_dmp(t[:5], y[:5], n_basis=10)
     with pytest.raises(ValueError, match='start and goal'):
         fit_dmp(*demo()).rollout(goal=np.zeros(2))
+
+
+@pytest.mark.parametrize('smoothing', [0.0, 0.2])
+def test_starts_at_rest_without_acceleration_jump_and_ends_converged_at_the_goal(smoothing):
+    t, y = demo()
+    d = fit_dmp(t, y, smoothing=smoothing)
+    y0, g = y[0] - 0.1, y[-1] + np.array([0.1, -0.2, 0.05])
+    for duration, dt in ((None, None), (2.0, 0.02), (4.5, 0.002)):
+        tt, yy, yd, ydd = d.rollout(start=y0, goal=g, duration=duration, dt=dt)
+        h = tt[1] - tt[0]
+        # Start: the given state, at rest, zero acceleration (no step from the spring term).
+        assert np.array_equal(yy[0], y0) and np.all(yd[0] == 0) and np.abs(ydd[0]).max() < 1e-9
+        # The first samples leave as from rest (finite-difference velocity small against the peak).
+        assert np.all(np.abs(yy[1] - yy[0]) / h <= 0.05 * np.abs(yd).max(axis=0))
+        # End: at the goal, at rest, zero acceleration, also by finite differences of the samples.
+        assert np.abs(yy[-1] - g).max() <= SETTLE_POSITION
+        assert np.abs(yd[-1]).max() <= SETTLE_VELOCITY and np.abs(ydd[-1]).max() < 1e-3
+        assert np.all(np.abs(yy[-1] - yy[-2]) / h <= 0.05 * np.abs(yd).max(axis=0))
+        # Converged at the duration (the fit leaves no error state), not by a long settling tail.
+        assert tt[-1] <= (duration or d.tau) + 0.05
+
+
+def test_samples_are_exactly_dt_apart_with_the_duration_rounded_to_a_multiple():
+    t, y = demo()
+    tt, _, _, _ = fit_dmp(t, y).rollout(duration=1.234, dt=0.05)
+    assert np.allclose(np.diff(tt), 0.05, rtol=0, atol=1e-12)
+    assert tt[-1] == pytest.approx(1.25)

@@ -8,7 +8,7 @@ from skillblend_driver import ur5e
 from skillblend_lfd.bag_io import Demo, write_demo_bag
 from skillblend_lfd.demo_paths import RequestError, resolve_demos
 from skillblend_lfd.learn import LearnOptions, learn
-from skillblend_lfd.skills import min_jerk_blend
+from skillblend_lfd.skills import GMRSkill, min_jerk_blend
 
 
 def synthetic_demos(n_demos=5, n=400, idle=50, seed=0, amplitude=0.3):
@@ -41,8 +41,9 @@ def test_trim_idle_is_explicit_and_reported():
     plain = learn(demos, LearnOptions(method='gmr', n_components=4))
     trimmed = learn(demos, LearnOptions(method='gmr', n_components=4, trim_idle=True))
     assert plain.summary['duration'] == pytest.approx(demos[0].t[-1])
-    # 100 idle samples at 5 ms each end, 50 ms margin kept each side: about 0.4 s shorter.
-    assert plain.summary['duration'] - trimmed.summary['duration'] == pytest.approx(0.9, abs=0.1)
+    # 100 idle samples at 5 ms each end (0.5 s), one smoothing time constant kept each side.
+    kept = LearnOptions().smoothing
+    assert plain.summary['duration'] - trimmed.summary['duration'] == pytest.approx(2 * (0.5 - kept), abs=0.1)
     assert any('trim_idle removed' in n for n in trimmed.notes)
     assert not any('trim_idle' in n for n in plain.notes)
 
@@ -139,3 +140,36 @@ def test_demo_paths_are_confined_to_the_data_directory(data_dir):
             resolve_demos(bad, data_dir)
     with pytest.raises(RequestError, match='data_dir'):
         resolve_demos(['single'], '')
+
+
+def test_gmr_samples_are_exactly_dt_apart_so_the_end_is_not_clamped():
+    """A duration that is not a multiple of dt is rounded: samples at k dt, as the blender resamples."""
+    r = learn(synthetic_demos(), LearnOptions(method='gmr', n_components=5, trim_idle=True))
+    traj = r.model.generate(duration=1.23, dt=0.02)
+    assert np.allclose(np.diff(traj.t), 0.02, rtol=0, atol=1e-12)
+    assert traj.t[-1] == pytest.approx(1.24)
+    assert np.allclose(np.gradient(traj.q, traj.t, axis=0)[3:-3], traj.qd[3:-3], atol=2e-2)
+
+
+def rms_jerk_50hz(traj):
+    k = int(round(0.02 / (traj.t[1] - traj.t[0])))
+    q = traj.q[::k]
+    return float(np.sqrt(np.mean(np.sum((np.diff(q, 3, axis=0) / 0.02 ** 3) ** 2, axis=1))))
+
+
+def test_gmr_minimum_jerk_fit_stays_in_the_tube_and_ends_at_rest():
+    demos = synthetic_demos(n_demos=6, amplitude=0.6)
+    smooth = learn(demos, LearnOptions(method='gmr', n_components=6, trim_idle=True))
+    m = smooth.model
+    raw = GMRSkill(m.gmm, m.duration, m.dt)          # the same mixture, its raw mean
+    a, b = raw.generate(dt=0.002), m.generate(dt=0.002)
+    # The raw mean's slope changes where the responsibilities hand over; the fit has no kinks.
+    assert rms_jerk_50hz(b) < 0.5 * rms_jerk_50hz(a)
+    # Inside the tube: within two sigma of the GMR mean everywhere (the same Sigma(t)), one on RMS.
+    sd = np.sqrt(np.diagonal(b.cov, axis1=1, axis2=2))
+    assert np.all(np.abs(b.q - a.q) <= 2 * sd) and np.sqrt(np.mean(((b.q - a.q) / sd) ** 2)) < 1.0
+    assert any('inside the Sigma(t) tube' in n for n in smooth.notes)
+    # Rest at both ends, also by finite differences of the samples (the blender reads those).
+    for k in (0, -1):
+        assert np.allclose(b.qd[k], 0.0, atol=1e-9) and np.allclose(b.qdd[k], 0.0, atol=1e-6)
+    assert np.abs(b.q[1] - b.q[0]).max() / 0.002 < 1e-3 and np.abs(b.q[-1] - b.q[-2]).max() / 0.002 < 1e-3
