@@ -63,8 +63,69 @@ def _stamp(header):
     return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 
-def read_demo_bag(path):
+def _values(topic, msg):
+    """The float fields a demo keeps of one message, in Demo's order."""
+    if topic == JOINT_STATES:
+        return np.asarray(msg.position, dtype=float)
+    if topic == TCP_POSE:
+        p, o = msg.pose.position, msg.pose.orientation
+        return np.array([p.x, p.y, p.z, o.x, o.y, o.z, o.w])
+    f, m = msg.wrench.force, msg.wrench.torque
+    return np.array([f.x, f.y, f.z, m.x, m.y, m.z])
+
+
+def _decode_bulk(topic, msgtype, raws):
+    """(stamps (n,), values (n, k), first message) of CDR messages that share one layout, or None.
+
+    One numpy pass instead of n deserialisations: valid when every message has the length of the
+    first and differs from it only inside the header stamp (bytes 4..12) and the value block,
+    located in the first message; the first and last messages are checked against the full
+    deserialiser. Anything else (varying names, strings or sizes, big-endian CDR) returns None.
+    """
+    if len({len(r) for r in raws}) != 1 or raws[0][:2] != b'\x00\x01':   # little-endian plain CDR
+        return None
+    first = TYPESTORE.deserialize_cdr(raws[0], msgtype)
+    block = _values(topic, first).astype('<f8').tobytes()
+    offset = bytes(raws[0]).find(block)
+    if not block or offset < 12:
+        return None
+    A = np.frombuffer(b''.join(raws), dtype=np.uint8).reshape(len(raws), -1)
+    varies = np.flatnonzero((A != A[0]).any(axis=0))
+    if np.any(((varies < 4) | (varies >= 12)) & ((varies < offset) | (varies >= offset + len(block)))):
+        return None
+    values = np.ascontiguousarray(A[:, offset:offset + len(block)]).view('<f8')
+    stamps = (np.ascontiguousarray(A[:, 4:8]).view('<i4')[:, 0]
+              + np.ascontiguousarray(A[:, 8:12]).view('<u4')[:, 0] * 1e-9)
+    last = TYPESTORE.deserialize_cdr(raws[-1], msgtype)
+    if not (np.array_equal(values[-1], _values(topic, last), equal_nan=True) and stamps[-1] == _stamp(last.header)
+            and stamps[0] == _stamp(first.header)):
+        return None
+    return stamps, values, first
+
+
+def _decode(topic, msgtype, raws):
+    """(stamps (n,), values (n, k), first message) by :func:`_decode_bulk` or message by message."""
+    bulk = _decode_bulk(topic, msgtype, raws)
+    if bulk is not None:
+        return bulk
+    msgs = [TYPESTORE.deserialize_cdr(r, msgtype) for r in raws]
+    try:
+        values = np.array([_values(topic, m) for m in msgs], dtype=float)
+    except ValueError:
+        raise BagError(f'{topic}: messages with inconsistent sizes') from None
+    return np.array([_stamp(m.header) for m in msgs]), values, msgs[0]
+
+
+def read_demo_bag(path, topics=(JOINT_STATES, TCP_POSE, WRENCH)):
     """Read a demo bag folder into a :class:`Demo`.
+
+    Parameters
+    ----------
+    path : path-like
+        Bag folder.
+    topics : sequence of str
+        Topics to read (``/joint_states`` always is); the others' Demo fields stay None. Reading
+        only what a fit uses saves most of the time.
 
     Raises
     ------
@@ -75,58 +136,57 @@ def read_demo_bag(path):
     path = pathlib.Path(path)
     if not is_bag(path):
         raise BagError(f'{path} is not a rosbag2 folder (no metadata.yaml)')
-    rows = {JOINT_STATES: [], TCP_POSE: [], WRENCH: []}
-    log_times = {JOINT_STATES: [], TCP_POSE: [], WRENCH: []}
+    wanted = {JOINT_STATES} | set(topics)
+    raws = {topic: [] for topic in _TYPES if topic in wanted}
+    log_times = {topic: [] for topic in raws}
+    decoded = {}
     try:
         with Reader(path) as reader:
-            conns = [c for c in reader.connections if c.topic in rows and c.msgtype == _TYPES[c.topic]]
+            conns = [c for c in reader.connections if c.topic in raws and c.msgtype == _TYPES[c.topic]]
             for conn, log_time, raw in reader.messages(connections=conns):
-                msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
-                rows[conn.topic].append(msg)
+                raws[conn.topic].append(raw)
                 log_times[conn.topic].append(log_time * 1e-9)
-    except BagError:
-        raise
+        for topic, rs in raws.items():
+            if rs:
+                decoded[topic] = _decode(topic, _TYPES[topic], rs)
+    except BagError as exc:
+        raise BagError(f'bag {path}: {exc}') from None
     except Exception as exc:   # rosbags raises several types for damaged storage
         raise BagError(f'cannot read bag {path}: {type(exc).__name__}: {exc}') from None
     custom = _custom_data(path)
-    if not rows[JOINT_STATES]:
+    if JOINT_STATES not in decoded:
         raise BagError(f'bag {path} has no {JOINT_STATES} messages')
-    names = tuple(rows[JOINT_STATES][0].name)
+    js_stamps, positions, first = decoded[JOINT_STATES]
+    names = tuple(first.name)
     if set(JOINT_NAMES) <= set(names):
         order = [names.index(n) for n in JOINT_NAMES]
         joint_names = JOINT_NAMES
     elif not names:
-        order = list(range(len(rows[JOINT_STATES][0].position)))
+        order = list(range(positions.shape[1]))
         joint_names = tuple(f'joint_{i}' for i in order)
     else:
         order = list(range(len(names)))
         joint_names = names
-    try:
-        q = np.array([np.asarray(m.position, dtype=float)[order] for m in rows[JOINT_STATES]])
-    except (IndexError, ValueError):
-        raise BagError(f'bag {path}: joint states with inconsistent sizes') from None
+    if positions.ndim != 2 or positions.shape[1] <= max(order, default=-1):
+        raise BagError(f'bag {path}: joint states with inconsistent sizes')
+    q = positions[:, order]
     # Header stamps are the sample times; a publisher that leaves them unset (not increasing)
     # falls back to the bag's receive times.
-    use_header = _increasing([_stamp(m.header) for m in rows[JOINT_STATES]])
+    use_header = _increasing(js_stamps)
 
     def times(topic):
-        return np.array([_stamp(m.header) for m in rows[topic]] if use_header else log_times[topic])
+        return decoded[topic][0] if use_header else np.array(log_times[topic])
 
     t = times(JOINT_STATES)
     t0 = t[0]
     demo = Demo(t - t0, q, joint_names, skill=custom.get('skill', ''), demo_id=custom.get('demo_id', ''),
                 path=str(path), custom=custom)
-    if rows[TCP_POSE]:
-        ps = rows[TCP_POSE]
+    if TCP_POSE in decoded:
         demo.tcp_t = times(TCP_POSE) - t0
-        demo.tcp_position = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in ps])
-        demo.tcp_quaternion = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
-                                         m.pose.orientation.w] for m in ps])
-    if rows[WRENCH]:
-        ws = rows[WRENCH]
+        demo.tcp_position, demo.tcp_quaternion = decoded[TCP_POSE][1][:, :3], decoded[TCP_POSE][1][:, 3:]
+    if WRENCH in decoded:
         demo.wrench_t = times(WRENCH) - t0
-        demo.wrench = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z,
-                                 m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z] for m in ws])
+        demo.wrench = decoded[WRENCH][1]
     for name in ('t', 'q', 'tcp_position', 'tcp_quaternion', 'wrench'):
         value = getattr(demo, name)
         if value is not None and not np.all(np.isfinite(value)):

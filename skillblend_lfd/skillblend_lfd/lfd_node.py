@@ -16,7 +16,7 @@ from threadpoolctl import threadpool_limits
 from skillblend_driver import ur5e
 from skillblend_driver.conversions import arrays_to_joint_trajectory, float64_sequence
 from skillblend_driver.node_main import spin_node
-from skillblend_lfd.bag_io import BagError, read_demo_bag
+from skillblend_lfd.bag_io import JOINT_STATES, TCP_POSE, BagError, read_demo_bag
 from skillblend_lfd.demo_paths import RequestError, resolve_demos
 from skillblend_lfd.dmp import DEFAULT_N_BASIS
 from skillblend_lfd.learn import METHODS, LearnOptions, learn
@@ -89,7 +89,8 @@ class LfdNode(Node):
             if request.n_basis < 0 or request.n_components < 0:
                 raise RequestError('n_basis and n_components must be >= 0 (0 = default)')
             paths, marked = resolve_demos(list(request.demos), self.data_dir)
-            demos = [read_demo_bag(p) for p in paths]
+            topics = (JOINT_STATES,) if space == 'joint' else (JOINT_STATES, TCP_POSE)   # only what the fit uses
+            demos = [read_demo_bag(p, topics) for p in paths]
             options = LearnOptions(method=method, space=space, n_basis=request.n_basis or self.n_basis,
                                    n_components=request.n_components or self.n_components,
                                    trim_idle=request.trim_idle, seed=self.seed, demo_index=marked,

@@ -1,12 +1,22 @@
-"""Demo bags: round trip (MCAP, sqlite3), joint order by name, multi-file bags, corrupt and empty bags."""
+"""Demo bags: round trip (MCAP, sqlite3), joint order by name, multi-file bags, corrupt and empty bags,
+bulk decoding of one-layout topics, reading only some topics."""
 import shutil
 
 import numpy as np
 import pytest
 import yaml
 
+from skillblend_driver import ur5e
 from skillblend_driver.ur5e import JOINT_NAMES
-from skillblend_lfd.bag_io import BagError, read_demo_bag, write_demo_bag
+from skillblend_lfd.bag_io import (
+    JOINT_STATES,
+    TYPESTORE,
+    BagError,
+    _decode,
+    _decode_bulk,
+    read_demo_bag,
+    write_demo_bag,
+)
 
 
 def arrays(n=200):
@@ -100,3 +110,37 @@ def test_non_finite_samples_are_rejected(tmp_path):
     write_demo_bag(tmp_path / 'bag', t, q)
     with pytest.raises(BagError, match='NaN or inf'):
         read_demo_bag(tmp_path / 'bag')
+
+
+def _joint_state(k, names=ur5e.JOINT_NAMES):
+    T = TYPESTORE.types
+    header = T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](sec=k, nanosec=1000 * k), frame_id='base')
+    msg = T['sensor_msgs/msg/JointState'](header=header, name=list(names), position=np.arange(6.0) + 0.1 * k,
+                                         velocity=np.array([]), effort=np.array([]))
+    return TYPESTORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
+
+
+def test_bulk_decoding_matches_the_deserialiser_and_refuses_other_layouts():
+    raws = [_joint_state(k) for k in range(50)]
+    stamps, values, _ = _decode_bulk(JOINT_STATES, 'sensor_msgs/msg/JointState', raws)
+    expected = [TYPESTORE.deserialize_cdr(r, 'sensor_msgs/msg/JointState') for r in raws]
+    assert np.array_equal(values, [m.position for m in expected])
+    assert np.allclose(stamps, [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in expected])
+    # One message with other (same-length) names: not one layout, so message by message, still right.
+    other = list(ur5e.JOINT_NAMES)
+    other[0], other[1] = other[1], other[0]
+    raws[20] = _joint_state(20, other)
+    assert _decode_bulk(JOINT_STATES, 'sensor_msgs/msg/JointState', raws) is None
+    _, values, _ = _decode(JOINT_STATES, 'sensor_msgs/msg/JointState', raws)
+    assert np.array_equal(values[20], np.arange(6.0) + 2.0)
+
+
+def test_reading_only_the_joint_states_leaves_the_other_topics_out(tmp_path):
+    t = np.arange(20) * 0.01
+    q = ur5e.HOME + np.outer(t, np.ones(6))
+    write_demo_bag(tmp_path / 'bag', t, q, tcp_position=np.zeros((20, 3)),
+                   tcp_quaternion=np.tile([0, 0, 0, 1.0], (20, 1)), wrench=np.ones((20, 6)))
+    d = read_demo_bag(tmp_path / 'bag', topics=(JOINT_STATES,))
+    assert np.array_equal(d.q, q) and d.tcp_position is None and d.wrench is None
+    full = read_demo_bag(tmp_path / 'bag')
+    assert np.array_equal(full.wrench, np.ones((20, 6))) and np.array_equal(full.tcp_quaternion[:, 3], np.ones(20))
