@@ -10,6 +10,12 @@
   vs ``fit_gmm`` + ``GMR.predict``; scikit-learn ``GaussianMixture`` (full covariances) fit for the
   time and log-likelihood reference. Targets: >= 10x faster than gmr, mean log-likelihood per
   sample no worse than scikit-learn's.
+- Learning latency: 24 Up_B demo bags (imported from the text files) learned by GMR and by DMP
+  (joint space, trim_idle) through a real lfd node process, /lfd/learn_skill round trip (bag
+  reading, fit, storage) vs the reference measured in the same run: reading the same bags
+  message by message with rosbags' deserialiser, all demo topics (the node's reader before it
+  read only the topics used, in bulk: 4.6 s of its 5-8 s). Target: GMR learning <= 0.33 x that
+  reference (1.5 s against the issue's 4.6 s), DMP likewise.
 
 Every library runs with single-threaded BLAS (OPENBLAS_NUM_THREADS=1, set before numpy is
 imported): on the shared 2-core machines OpenBLAS' thread pool slows all of
@@ -18,7 +24,9 @@ them down erratically.
 import argparse
 import os
 import pathlib
+import subprocess
 import sys
+import tempfile
 import time
 
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')   # before numpy: the same for every library below
@@ -29,8 +37,12 @@ from skillblend_lfd.dmp import fit_dmp
 from skillblend_lfd.gmm import fit_gmm
 from skillblend_lfd.gmr import GMR
 
-DATA = pathlib.Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'ur5e_demos' / 'Up_B'
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'test'))
+import ros_testing  # noqa: E402  (environment defaults, NodeProcess, where the shared demos are)
+
 RATE = 500.0
+LATENCY_TARGET = 0.33
 
 
 def timed(fn, repeat):
@@ -106,19 +118,83 @@ def bench_gmm(X, repeat):
     return speedup >= 10 and d_ll >= 0
 
 
+def read_per_message(bags):
+    """The reference: every demo topic of every bag through rosbags' deserialiser, message by message."""
+    from rosbags.rosbag2 import Reader
+
+    from skillblend_lfd.bag_io import TYPESTORE
+    n = 0
+    for bag in bags:
+        with Reader(bag) as reader:
+            for conn, _, raw in reader.messages():
+                TYPESTORE.deserialize_cdr(raw, conn.msgtype)
+                n += 1
+    return n
+
+
+def bench_learning_latency(data, repeat):
+    import rclpy
+
+    from skillblend_msgs.srv import LearnSkill
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix='bench_lfd_'))
+    exe = ROOT / 'install' / 'skillblend_lfd' / 'lib' / 'skillblend_lfd' / 'skillblend-import'
+    subprocess.run([str(exe), str(data), str(tmp / 'data')], check=True, capture_output=True)
+    bags = sorted((tmp / 'data' / 'Up_B').iterdir())
+    lfd = ros_testing.NodeProcess('skillblend_lfd', 'lfd', {'skill_dir': str(tmp / 'skills'),
+                                                             'data_dir': str(tmp / 'data')}, log_dir=tmp)
+    rclpy.init()
+    node = rclpy.create_node(f'bench_lfd_{os.getpid()}')
+    ok = True
+    try:
+        learn = node.create_client(LearnSkill, '/lfd/learn_skill')
+        if not learn.wait_for_service(timeout_sec=60):
+            raise RuntimeError('/lfd/learn_skill did not appear')
+
+        def call(method):
+            fut = learn.call_async(LearnSkill.Request(skill=f'Up_B_{method}', method=method, demos=['Up_B'],
+                                                      trim_idle=True))
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=120)
+            res = fut.result()
+            if res is None or not res.success:
+                raise RuntimeError(f'learn_skill {method} failed: {res and res.message}')
+            return res
+
+        t_ref, n_msgs = timed(lambda: read_per_message(bags), max(1, repeat // 2))
+        print(f'Learning {len(bags)} Up_B demo bags through the lfd node (trim_idle, joint space):')
+        print(f'  reference: rosbags per-message reading of all topics ({n_msgs} messages) {t_ref:7.3f} s')
+        for method in ('gmr', 'dmp'):
+            t_node, res = timed(lambda m=method: call(m), repeat)
+            ratio = t_node / t_ref
+            verdict = 'met' if ratio <= LATENCY_TARGET else 'MISSED'
+            print(f'  {method}: /lfd/learn_skill round trip best {t_node:7.3f} s (RMSE {res.reproduction_rmse:.4f} rad)'
+                  f'   ratio to the reference {ratio:.3f}  (target <= {LATENCY_TARGET}: {verdict})')
+            ok = ok and ratio <= LATENCY_TARGET
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        code = lfd.stop()
+        if code != 0:
+            print(f'  lfd node exited with {code}:\n{lfd.output()[-2000:]}')
+    return ok
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeat', type=int, default=5, help='runs of the fast variants (best time is kept)')
+    parser.add_argument('--demos', type=pathlib.Path, default=ros_testing.SHARED_DEMOS,
+                        help='folder of the real recordings (Up_B/<n>/record_j.txt ...)')
     args = parser.parse_args()
-    if not DATA.is_dir():
-        print(f'skipped: the real demos are not at {DATA}')
+    data = args.demos / 'Up_B'
+    if not data.is_dir():
+        print(f'skipped: the real demos are not at {data}')
         return 0
     demos = [np.loadtxt(d / 'record_j.txt', delimiter=',')
-             for d in sorted(DATA.iterdir(), key=lambda p: int(p.name)) if d.is_dir()]
-    print(f'{len(demos)} Up_B demos from {DATA}')
+             for d in sorted(data.iterdir(), key=lambda p: int(p.name)) if d.is_dir()]
+    print(f'{len(demos)} Up_B demos from {data}')
     ok = bench_dmp(demos[0], args.repeat)
     X = np.vstack([np.column_stack([np.linspace(0, 1, len(q)), q]) for q in demos])
     ok = bench_gmm(X, args.repeat) and ok
+    ok = bench_learning_latency(data, args.repeat) and ok
     print('all targets met' if ok else 'some targets MISSED')
     return 0
 

@@ -10,10 +10,21 @@ node): the demos of a skill differ from their phase-aligned mean by ``spread`` [
   the shape spread (measured about 0.8x on Up_B and 1.5x on Down_B).
 - With the goal moved 0.1 rad on every joint the DMP must end within 0.01 rad of it (10 % of the
   shift) and deviate from the unmoved rollout by less than twice the shift (no blow-up).
-- The GMR mean must be within 20 % of the spread of the demos' phase mean (K = 8 Gaussians
-  over a smooth path) and its RMSE against the demos no worse than 1.2 x spread.
+- The GMR path must be within 25 % of the spread of the demos' phase mean (K = 8 Gaussians
+  over a smooth path; the raw GMR mean was held to 20 %, the minimum-jerk fit inside the Sigma(t)
+  tube that replaced it moves up to a few tenths of sigma away: measured 0.16 x spread on Up_B,
+  0.22 x on Down_B)
+  and its RMSE against the demos no worse than 1.2 x spread.
 - The GMR standard deviations must match the demos' empirical standard deviation across demos
   within a factor 2 (median over time and joints).
+
+Smoothness at taught timing (second test, trim_idle as a user would learn them): measured by
+skillblend_blend.metrics at 50 Hz from the positions the node returns. Before the minimum-jerk
+fits: GMR Up_B 2.23 rad/s^2 peak, 12.5 rad/s^3 RMS jerk; DMP Down_B 2.22 / 6.65; after, all four
+skills under 1.0 / 2.0 (the sequence they are blended into must stay under 1.8 / 3.2). Each skill
+starts and ends at rest (finite differences of the samples, what the blender reads) and the DMP
+ends at its demo's end. Faithfulness against the recordings trimmed the same way: the GMR mean
+within 0.35 x spread (RMS) of the demos' phase mean, the DMP within 0.5 x spread of its taught demo.
 """
 import subprocess
 
@@ -21,7 +32,10 @@ import numpy as np
 import pytest
 from ros_testing import ROOT, call_service
 
+from skillblend_blend.metrics import compute_metrics
 from skillblend_driver.conversions import joint_trajectory_to_arrays
+from skillblend_lfd.smoothing import DEFAULT_TIME_CONSTANT
+from skillblend_lfd.trim import idle_bounds
 
 pytestmark = pytest.mark.integration
 SKILLS = ('Up_B', 'Down_B')
@@ -95,6 +109,68 @@ def test_learn_real_object_b_skills_through_the_node(shared_demos, tmp_path, lau
         ratio = float(np.median(gmr_sd / np.maximum(std, 1e-6)))
         print(f'{skill}: GMR vs all demos {r.reproduction_rmse:.4f} rad, mean vs demos phase mean '
               f'{to_mean:.4f} rad, sd ratio GMR/demos {ratio:.2f}; {r.message}')
-        assert to_mean < 0.2 * spread
+        assert to_mean < 0.25 * spread
         assert r.reproduction_rmse < 1.2 * spread
         assert 0.5 < ratio < 2.0
+
+
+def trimmed_statistics(folder):
+    """Recordings trimmed as trim_idle does (one smoothing time constant of rest kept per end)."""
+    demos = []
+    for d in sorted(folder.iterdir(), key=lambda p: int(p.name)):
+        q = np.loadtxt(d / 'record_j.txt', delimiter=',')
+        tr = idle_bounds(np.arange(len(q)) / 500.0, q, margin=DEFAULT_TIME_CONSTANT)
+        demos.append((d.name, q[tr.start:tr.stop]))
+    Y = np.stack([phase_grid(q) for _, q in demos])
+    mean = Y.mean(axis=0)
+    return dict(demos), mean, float(np.sqrt(np.mean((Y - mean) ** 2)))
+
+
+def at_50hz(t, q):
+    k = int(round(0.02 / (t[1] - t[0])))
+    return compute_metrics(t[::k], q[::k])
+
+
+def test_real_skills_are_smooth_at_taught_timing_and_faithful(shared_demos, tmp_path, launch_node, ros_node):
+    from skillblend_msgs.srv import GenerateSkill, LearnSkill
+    data = tmp_path / 'data'
+    exe = ROOT / 'install' / 'skillblend_lfd' / 'lib' / 'skillblend_lfd' / 'skillblend-import'
+    for skill in SKILLS:
+        out = subprocess.run([str(exe), str(shared_demos / skill), str(data)], capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+    launch_node('skillblend_lfd', 'lfd', {'skill_dir': str(tmp_path / 'skills'), 'data_dir': str(data)})
+    learn = ros_node.create_client(LearnSkill, '/lfd/learn_skill')
+    generate = ros_node.create_client(GenerateSkill, '/lfd/generate_skill')
+    for skill in SKILLS:
+        demos, mean, spread = trimmed_statistics(shared_demos / skill)
+        taught = demos['1']
+        for method in ('gmr', 'dmp'):
+            entries = [skill] if method == 'gmr' else [f'*{skill}/1'] + [f'{skill}/{n}' for n in demos if n != '1']
+            r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method=method, demos=entries,
+                                                                 trim_idle=True), timeout=120)
+            assert r.success, r.message
+            g = call_service(ros_node, generate, GenerateSkill.Request(skill=skill, method=method))
+            assert g.success, g.message
+            t, q, _, _ = joint_trajectory_to_arrays(g.trajectory)
+            dt = t[1] - t[0]
+            assert np.allclose(np.diff(t), dt, rtol=0, atol=1e-6)
+            m = at_50hz(t, q)
+            v_ends = np.abs(np.r_[q[1] - q[0], q[-1] - q[-2]]).max() / dt
+            a_ends = np.abs(np.r_[q[2] - 2 * q[1] + q[0], q[-1] - 2 * q[-2] + q[-3]]).max() / dt ** 2
+            if method == 'gmr':
+                faithful = float(np.sqrt(np.mean((phase_grid(q) - mean) ** 2)))
+                bound, against = 0.35 * spread, "the demos' mean"
+            else:
+                faithful = float(np.sqrt(np.mean((q - taught) ** 2))) if q.shape == taught.shape else np.inf
+                bound, against = 0.5 * spread, 'the taught demo'
+            print(f'{skill} {method}: {m.duration:.2f} s, peak |qdd| {m.peak_acceleration.max():.2f} rad/s^2, '
+                  f'RMS jerk {m.rms_jerk:.2f} rad/s^3 (50 Hz); ends |v| {v_ends:.1e} rad/s, |a| {a_ends:.1e} '
+                  f'rad/s^2; RMS to {against} {faithful:.4f} rad '
+                  f'(spread {spread:.4f})')
+            assert m.peak_acceleration.max() <= 1.2
+            assert m.rms_jerk <= 2.2
+            assert v_ends < 1e-3 and a_ends < 0.05
+            assert faithful <= bound
+            if method == 'dmp':
+                # Converged at the taught demo's end, at rest (the skill's goal).
+                assert np.abs(q[-1] - taught[-1]).max() < 1e-5

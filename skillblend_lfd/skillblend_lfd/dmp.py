@@ -210,9 +210,7 @@ class DMP:
         tau = t_out[-1]
         n_sub = max(int(np.ceil(dt / (MAX_SUBSTEP * tau))), 1)
         h = dt / n_sub
-        # Room for the free decay (trimmed below to where it has settled); every n_sub-th is a sample.
-        n_out = 2 * len(t_out) - 1 if settle else len(t_out)
-        t = np.arange((n_out - 1) * n_sub + 1) * h
+        t = np.arange((len(t_out) - 1) * n_sub + 1) * h      # every n_sub-th is a sample
         scale = np.where(self.scale_mode, g - y0, self.scale)
 
         def forcing(tt):
@@ -242,12 +240,18 @@ class DMP:
         y = y0 + b[:, None] * amp + e
         yd = (db / tau)[:, None] * amp + de
         ydd = (ddb / tau ** 2)[:, None] * amp + dde
-        if settle:
-            n_tau = len(t_out)
-            moving = (np.abs(y - g).max(axis=1) > SETTLE_POSITION) | (np.abs(yd).max(axis=1) > SETTLE_VELOCITY)
-            moving[:n_tau - 1] = True
-            n = min(int(np.flatnonzero(moving)[-1]) + 2, len(t))
-            t, y, yd, ydd = t[:n], y[:n], yd[:n], ydd[:n]
+        if settle and (np.abs(e[-1]).max() > SETTLE_POSITION or np.abs(de[-1]).max() > SETTLE_VELOCITY):
+            # After tau the reference is g and the forcing zero: the error decays freely (closed form).
+            t_ext = np.arange(1, len(t_out)) * dt
+            F0, F1 = _expm2_coefficients(A, t_ext)
+            e_ext = (F0 + F1 * A[0, 0])[:, None] * e[-1] + (F1 * A[0, 1])[:, None] * de[-1]
+            de_ext = (F1 * A[1, 0])[:, None] * e[-1] + (F0 + F1 * A[1, 1])[:, None] * de[-1]
+            moving = (np.abs(e_ext).max(axis=1) > SETTLE_POSITION) | (np.abs(de_ext).max(axis=1) > SETTLE_VELOCITY)
+            n = min(int(np.flatnonzero(moving)[-1]) + 2, len(t_ext)) if moving.any() else 1
+            t = np.r_[t, tau + t_ext[:n]]
+            y = np.vstack([y, g + e_ext[:n]])
+            yd = np.vstack([yd, de_ext[:n]])
+            ydd = np.vstack([ydd, -k * e_ext[:n] - c * de_ext[:n]])
         return t, y, yd, ydd
 
 
