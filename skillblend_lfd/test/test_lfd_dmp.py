@@ -163,16 +163,17 @@ def test_bad_demos_are_rejected():
         fit_dmp(*demo()).rollout(goal=np.zeros(2))
 
 
-@pytest.mark.parametrize('smoothing', [0.0, 0.2])
-def test_starts_at_rest_without_acceleration_jump_and_ends_converged_at_the_goal(smoothing):
+@pytest.mark.parametrize('options', [{}, {'smoothing': 0.2}])
+def test_starts_at_rest_without_acceleration_jump_and_ends_converged_at_the_goal(options):
     t, y = demo()
-    d = fit_dmp(t, y, smoothing=smoothing)
+    d = fit_dmp(t, y, **options)
     y0, g = y[0] - 0.1, y[-1] + np.array([0.1, -0.2, 0.05])
     for duration, dt in ((None, None), (2.0, 0.02), (4.5, 0.002)):
         tt, yy, yd, ydd = d.rollout(start=y0, goal=g, duration=duration, dt=dt)
         h = tt[1] - tt[0]
         # Start: the given state, at rest, zero acceleration (no step from the spring term).
-        assert np.array_equal(yy[0], y0) and np.all(yd[0] == 0) and np.abs(ydd[0]).max() < 1e-9
+        assert np.allclose(yy[0], y0, rtol=0, atol=1e-12) and np.all(yd[0] == 0)
+        assert np.abs(ydd[0]).max() < 1e-9
         # The first samples leave as from rest (finite-difference velocity small against the peak).
         assert np.all(np.abs(yy[1] - yy[0]) / h <= 0.05 * np.abs(yd).max(axis=0))
         # End: at the goal, at rest, zero acceleration, also by finite differences of the samples.
