@@ -10,9 +10,17 @@ from skillblend_lfd.dmp import DEFAULT_N_BASIS, fit_dmp
 from skillblend_lfd.gmm import DEFAULT_N_COMPONENTS, fit_gmm, fit_gmm_bic
 from skillblend_lfd.phase import dtw_phase, medoid, phase
 from skillblend_lfd.skills import CartesianDMPSkill, GMRSkill, JointDMPSkill
-from skillblend_lfd.trim import idle_bounds
+from skillblend_lfd.smoothing import DEFAULT_TIME_CONSTANT
+from skillblend_lfd.trim import DEFAULT_MARGIN, idle_bounds
 
 METHODS = ('dmp', 'gmr')
+#: The GMM is fitted on the demos' samples at most this often [Hz] (every k-th sample). At 500 Hz
+#: neighbouring samples are redundant for a mixture of a few components: on the 24 real Up_B demos
+#: 100 Hz gives the same reproduction RMSE (to 1e-4 rad) at a fifth of the EM time.
+GMM_FIT_RATE = 100.0
+#: DMP reproduction errors come from rollouts at this rate [Hz], interpolated at the demo samples
+#: (the interpolation error, ~ h^2 |ydd| / 8 = 1e-5 rad, is far below the RMSE's 1e-2 rad).
+EVALUATION_RATE = 100.0
 SPACES = ('joint', 'cartesian')
 
 
@@ -32,6 +40,7 @@ class LearnOptions:
     dtw: bool = False          # GMR: phase by DTW alignment to the medoid demo instead of time / duration
     dmp_params: dict = field(default_factory=dict)   # alpha_y, beta_y, alpha_x
     trim_threshold: float = 2e-3
+    smoothing: float = DEFAULT_TIME_CONSTANT   # [s] minimum-jerk smoothing time constant (0 = off)
 
 
 @dataclass
@@ -101,7 +110,9 @@ def learn(demos, options):
             if source != 'tcp_pose':
                 notes.append(f'{d.path}: no /tcp_pose, pose from forward kinematics')
         if o.trim_idle:
-            tr = idle_bounds(t, q, o.trim_threshold)
+            # Keep one smoothing time constant of rest at each end: room for the minimum-jerk fit to
+            # start and stop smoothly (measured on Down_B: RMS jerk 3.5 rad/s^3 with 0.05 s, 1.7 with 0.25 s).
+            tr = idle_bounds(t, q, o.trim_threshold, max(DEFAULT_MARGIN, o.smoothing))
             t, q, y = t[tr.start:tr.stop], q[tr.start:tr.stop], y[tr.start:tr.stop]
             removed.append((tr.removed_start, tr.removed_end))
         series.append(_Series(t - t[0], y, q))
@@ -140,17 +151,19 @@ def _learn_dmp(series, dt, o):
     if len(t) < max(3, o.n_basis):
         raise ValueError(f'demo {idx} has {len(t)} samples, fewer than the {o.n_basis} basis functions')
     if o.space == 'joint':
-        model = JointDMPSkill(fit_dmp(t, y, o.n_basis, **o.dmp_params))
+        model = JointDMPSkill(fit_dmp(t, y, o.n_basis, smoothing=o.smoothing, **o.dmp_params))
         errors = []
         for d in series:
-            tt, yy, _, _ = model.dmp.rollout(d.y[0], d.y[-1], d.t[-1], dt)
+            tt, yy, _, _ = model.dmp.rollout(d.y[0], d.y[-1], d.t[-1], max(dt, 1.0 / EVALUATION_RATE))
             errors.append(_interp(tt, yy, d.t) - d.y)
     else:
-        model = CartesianDMPSkill(fit_cartesian_dmp(t, y[:, :3], y[:, 3:], o.n_basis, **o.dmp_params),
+        model = CartesianDMPSkill(fit_cartesian_dmp(t, y[:, :3], y[:, 3:], o.n_basis, smoothing=o.smoothing,
+                                                    **o.dmp_params),
                                   s.q[0], s.q[-1])
         errors = []
         for d in series:
-            tt, yy, _, _ = model.dmp.position.rollout(d.y[0, :3], d.y[-1, :3], d.t[-1], dt)
+            tt, yy, _, _ = model.dmp.position.rollout(d.y[0, :3], d.y[-1, :3], d.t[-1],
+                                                      max(dt, 1.0 / EVALUATION_RATE))
             errors.append(_interp(tt, yy, d.t) - d.y[:, :3])
     return model, _rms(errors), idx
 
@@ -170,7 +183,8 @@ def _learn_gmr(series, dt, o, notes):
         ref = medoid([(s.t, y) for s, y in zip(series, outputs)])
         phases = [dtw_phase(s.t, y, series[ref].t, outputs[ref]) for s, y in zip(series, outputs)]
         notes.append(f'phases aligned by DTW to demo {ref} (the RMSE is at the aligned phases)')
-    X = np.vstack([np.column_stack([p, y]) for p, y in zip(phases, outputs)])
+    stride = max(int(round(1.0 / (GMM_FIT_RATE * dt))), 1)
+    X = np.vstack([np.column_stack([p, y])[::stride] for p, y in zip(phases, outputs)])
     if o.bic:
         gmm, scores = fit_gmm_bic(X, o.bic_candidates, seed=o.seed)
         notes.append('BIC per K: ' + ', '.join(f'{k}: {v:.4g}' for k, v in scores.items()))
@@ -178,13 +192,21 @@ def _learn_gmr(series, dt, o, notes):
         if len(X) < o.n_components:
             raise ValueError(f'{len(X)} samples are fewer than the {o.n_components} GMM components')
         gmm = fit_gmm(X, o.n_components, seed=o.seed)
-    notes.append(f'GMM K={gmm.n_components}, {gmm.n_iter} EM iterations, '
+    notes.append(f'GMM K={gmm.n_components} on {len(X)} samples (every {stride}), {gmm.n_iter} EM iterations, '
                  f'log-likelihood {gmm.log_likelihood:.4g} per sample')
     duration = float(np.mean([s.t[-1] for s in series]))
-    model = GMRSkill(gmm, duration, dt, o.space, quat_ref, series[0].q[0] if o.space == 'cartesian' else None)
+    model = GMRSkill(gmm, duration, dt, o.space, quat_ref, series[0].q[0] if o.space == 'cartesian' else None,
+                     o.smoothing)
+    if o.smoothing > 0:
+        grid = np.linspace(0.0, 1.0, 501)
+        raw, cov = model.gmr.predict(grid)
+        sd = np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
+        dev = np.abs(model.mean(grid)[0] - raw) / sd
+        notes.append(f'minimum-jerk fit (time constant {o.smoothing:g} s) inside the Sigma(t) tube: '
+                     f'RMS {np.sqrt(np.mean(dev ** 2)):.2f} sigma, max {dev.max():.2f} sigma from the GMR mean')
     errors = []
     for p, y in zip(phases, outputs):
-        mean = model.gmr.predict(p, covariance=False)
+        mean = model.mean(p)[0]
         errors.append((mean - y)[:, :3] if o.space == 'cartesian' else mean - y)
     return model, _rms(errors), gmm.n_components
 
