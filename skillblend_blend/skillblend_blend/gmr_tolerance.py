@@ -1,13 +1,16 @@
 """GMR-tolerance gap closing: bend a GMR skill's end (or start) toward its neighbour, inside Σ(t).
 
 GMR gives at every sample the conditional covariance Σ(t) of the demonstrations around the
-mean; any configuration q with (q - mean)^T Σ^-1 (q - mean) <= chi2_dof(confidence) is as
-plausible as the mean. To close a gap d = target - q[end], the last ``window`` samples move by
+mean. To close a gap d = target - q[end], the last ``window`` samples move by
 
     delta_k = alpha * w_k * d,      w_k = smoothstep (quintic, 0 -> 1 toward the junction)
 
-with the single largest alpha in [0, 1] that keeps every moved sample inside its own 95 %
-(by default) Mahalanobis tube: alpha = min(1, min_k sqrt(c / (w_k^2 d^T Σ_k^-1 d))). Because
+i.e. each sample moves along the one direction d. Along a fixed direction the whitened offset
+sqrt(delta^T Σ^-1 delta) of a Gaussian is a standard normal, so the offset is inside the
+demonstrations' ``confidence`` band (two-sided) when delta^T Σ^-1 delta <= c = χ²_1(confidence)
+(:func:`tube_bound`: 3.84 for 95 %, i.e. 1.96 σ along d; χ² with 6 dof, 12.6 = 3.55 σ, would be
+the bound for an offset in an arbitrary direction of all six joints). alpha is the largest in
+[0, 1] that keeps every moved sample inside: alpha = min(1, min_k sqrt(c / (w_k^2 d^T Σ_k^-1 d))). Because
 w has zero first and second derivatives at both ends of the window, the moved part joins the
 untouched rest smoothly and the junction velocity is unchanged. Samples outside the window are
 not touched (bit-identical), and the residual gap is (1 - alpha) |d| <= |d|: never wider.
@@ -41,6 +44,34 @@ class GapClosing:
     window: int
 
 
+def tube_bound(confidence):
+    """Squared Mahalanobis bound of an offset along one direction: χ²_1(confidence) [1].
+
+    Parameters
+    ----------
+    confidence : float
+        In (0, 1), e.g. 0.95 -> 3.841 (1.96 σ along the direction).
+    """
+    if not 0.0 < confidence < 1.0:
+        raise ValueError('confidence must be in (0, 1)')
+    return float(chi2.ppf(confidence, 1))
+
+
+def inside_tube(offset, covariance, confidence):
+    """True when ``offset`` (dof,) [rad] from the mean is inside the band of :func:`tube_bound`.
+
+    Parameters
+    ----------
+    offset : ndarray, shape (dof,)
+        [rad]
+    covariance : ndarray, shape (dof, dof)
+        Σ at that sample [rad^2].
+    confidence : float
+    """
+    m2 = float(offset @ np.linalg.solve(covariance, offset))
+    return m2 <= tube_bound(confidence) * (1 + 1e-9)
+
+
 def smoothstep(x):
     """Quintic 0 -> 1 on [0, 1] with zero first and second derivatives at both ends."""
     x = np.clip(x, 0.0, 1.0)
@@ -64,7 +95,7 @@ def close_gap(q, covariance, target, at='end', window=100, confidence=0.95, dt=N
     window : int
         Samples that may move (shortened to the skill's length).
     confidence : float
-        Tube bound: the chi-square quantile with ``dof`` degrees of freedom (0.95 -> 12.59 for 6).
+        Probability of the band each moved sample stays in along d (:func:`tube_bound`).
     dt : float, optional
         Sample period [s]; with the limits below, alpha is also lowered (bisection) until the
         moved window's finite-difference velocity/acceleration stay inside them (or what the
@@ -98,7 +129,7 @@ def close_gap(q, covariance, target, at='end', window=100, confidence=0.95, dt=N
     idx = np.arange(n - w_len, n) if at == 'end' else np.arange(w_len - 1, -1, -1)
     sigma = cov[idx]
     m2 = np.einsum('i,kij,j->k', d, np.linalg.inv(sigma), d)  # d^T Σ_k^-1 d
-    bound = chi2.ppf(confidence, dof)
+    bound = tube_bound(confidence)
     with np.errstate(divide='ignore'):
         limits = np.where(w * np.sqrt(m2) > 0, np.sqrt(bound / (w ** 2 * m2)), np.inf)
     alpha = float(min(1.0, limits.min()))

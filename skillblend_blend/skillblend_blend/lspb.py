@@ -26,7 +26,11 @@ import dataclasses
 
 import numpy as np
 
+from skillblend_blend.gmr_tolerance import inside_tube
 from skillblend_blend.time_parameterization import shortest_fit
+
+#: Factors tried on the interior blend durations to bound the corner cutting at via points.
+VIA_BLEND_SHRINK = (1.0, 0.5, 0.25, 0.125)
 
 
 class BlendError(ValueError):
@@ -51,6 +55,8 @@ class Blend:
         [rad/s]
     via_deviation : ndarray, shape (m,)
         Max over joints of |q(tau_k) - P_k| at each interior via point [rad].
+    via_offset : ndarray, shape (m, dof)
+        q(tau_k) - P_k [rad] (the corner cutting at each via point).
     blend_durations : ndarray, shape (m+2,)
         tb of each knot [s].
     """
@@ -63,6 +69,7 @@ class Blend:
     segment_velocities: np.ndarray
     via_deviation: np.ndarray
     blend_durations: np.ndarray
+    via_offset: np.ndarray
 
 
 def lspb(knots, knot_times, v_start, v_end, blend_durations, dt):
@@ -127,10 +134,10 @@ def lspb(knots, knot_times, v_start, v_end, blend_durations, dt):
     t[-1] = T
     q = _evaluate(t, P[0], v0, starts, tb, acc)
     via_q = _evaluate(tau[1:-1], P[0], v0, starts, tb, acc)
-    deviation = np.abs(via_q - P[1:-1]).max(axis=1) if m2 > 2 else np.zeros(0)
+    offset = via_q - P[1:-1] if m2 > 2 else np.zeros((0, P.shape[1]))
     # The closed form lands on P_{m+1} up to rounding; make the join exact.
     q[-1] = P[-1]
-    return Blend(t, q, P, tau, acc, u, deviation, tb)
+    return Blend(t, q, P, tau, acc, u, np.abs(offset).max(axis=1) if len(offset) else np.zeros(0), tb, offset)
 
 
 def _evaluate(t, p0, v0, starts, tb, acc):
@@ -144,19 +151,9 @@ def _evaluate(t, p0, v0, starts, tb, acc):
     return q
 
 
-def velocity_at(blend, t):
-    """Analytic velocity of ``blend`` at times ``t`` [s], shape (n, dof) [rad/s]."""
-    t = np.asarray(t, dtype=float)[:, None]
-    tau, tb = blend.knot_times, blend.blend_durations
-    starts = np.concatenate([[0.0], tau[1:-1] - tb[1:-1] / 2, [tau[-1] - tb[-1]]])
-    v = blend.segment_velocities[0] - blend.accelerations[0] * tb[0] + 0.0 * t
-    for s, d, a in zip(starts, tb, blend.accelerations):
-        v = v + a * np.clip(t - s, 0.0, d)
-    return v
-
-
 def junction_blend(before, after, dt, window, limits, gap_time=0.0, end_fraction=0.25, growth=1.15,
-                   max_attempts=30, max_window_factor=8):
+                   max_attempts=30, max_window_factor=8, via_tolerance=None, via_covariance=(None, None),
+                   confidence=0.95):
     """LSPB replacing ``window`` samples each side of the junction of two sampled trajectories.
 
     When the limits cannot be met with ``window`` (a skill that starts or ends fast leaves too
@@ -176,6 +173,14 @@ def junction_blend(before, after, dt, window, limits, gap_time=0.0, end_fraction
         Minimum duration of the gap segment [s] (0: as short as the limits allow).
     end_fraction : float
         End blend duration as a fraction of its window time.
+    via_tolerance : float, optional
+        Largest corner cutting |q(tau_k) - P_k| per joint at a via point without a covariance
+        [rad] (None: unbounded).
+    via_covariance : (ndarray (dof, dof) or None, ndarray (dof, dof) or None)
+        Σ of the GMR skill at ``before[-1]`` and ``after[0]``: there the offset must stay inside
+        the band of :func:`skillblend_blend.gmr_tolerance.inside_tube` instead.
+    confidence : float
+        Of that band.
 
     Returns
     -------
@@ -192,7 +197,8 @@ def junction_blend(before, after, dt, window, limits, gap_time=0.0, end_fraction
     w = max(int(window), 1)
     while True:
         try:
-            return _junction_blend(before, after, dt, w, limits, gap_time, end_fraction, growth, max_attempts)
+            return _junction_blend(before, after, dt, w, limits, gap_time, end_fraction, growth, max_attempts,
+                                   via_tolerance, via_covariance, confidence)
         except BlendError as exc:
             errors.append(f'window {w}: {exc}')
         longest = max((len(before) - 1) // 2, (len(after) - 1) // 2)
@@ -230,7 +236,8 @@ class JunctionBlend:
         return np.vstack([before[:self.n_keep_before], self.blend.q[1:-1], after[self.n_skip_after:]])
 
 
-def _junction_blend(before, after, dt, window, limits, gap_time, end_fraction, growth, max_attempts):
+def _junction_blend(before, after, dt, window, limits, gap_time, end_fraction, growth, max_attempts, via_tolerance,
+                    via_covariance, confidence):
     dof = before.shape[1]
     wa = min(window, (len(before) - 1) // 2)
     wb = min(window, (len(after) - 1) // 2)
@@ -258,6 +265,9 @@ def _junction_blend(before, after, dt, window, limits, gap_time, end_fraction, g
         seg_kinds.append('b')
     knots.append(p1)
     knots = np.array(knots)
+    # The covariance (or None) of each interior via point, in knot order.
+    via_cov = ([via_covariance[0]] if wa > 0 and (has_gap or wb > 0) else []) + \
+        ([via_covariance[1]] if has_gap and wb > 0 else [])
     g = max(float(np.max(np.abs(gap) / limits.velocity)), 2 * dt, gap_time) if has_gap else 0.0
 
     last_error = ''
@@ -267,13 +277,22 @@ def _junction_blend(before, after, dt, window, limits, gap_time, end_fraction, g
         nonlocal last_error
         seg = np.array([{'a': wa, 'gap': g_steps, 'b': wb}[kind] * dt for kind in seg_kinds])
         tau = np.concatenate([[0.0], np.cumsum(seg)])
-        try:
-            blend = lspb(knots, tau, v0, v1, _choose_blends(seg, end_fraction), dt)
-        except BlendError as exc:
-            last_error = str(exc)
-            return None
-        last_error = _limit_problem(blend, limits, dt)
-        return blend if last_error is None else None
+        # The corner cut at a via point is |du| tb / 8: shorter interior blends cut less (and
+        # accelerate more), so they are halved until the cut is inside its bound.
+        for shrink in VIA_BLEND_SHRINK:
+            tb = _choose_blends(seg, end_fraction)
+            tb[1:-1] *= shrink
+            try:
+                blend = lspb(knots, tau, v0, v1, tb, dt)
+            except BlendError as exc:
+                last_error = str(exc)
+                return None
+            last_error = _limit_problem(blend, limits, dt) or _via_problem(blend, via_cov, via_tolerance, confidence)
+            if last_error is None:
+                return blend
+            if not last_error.startswith('corner cutting'):
+                return None
+        return None
 
     # Time-parameterised: the shortest gap segment that fits (without a gap, one try).
     blend = shortest_fit(attempt, int(np.ceil(g / dt - 1e-9)) if has_gap else 0, growth,
@@ -298,6 +317,17 @@ def _choose_blends(seg, end_fraction):
         right = room[k] if k == n - 1 else room[k] / 2
         tb[k] = 2 * min(left, right)
     return tb
+
+
+def _via_problem(blend, via_cov, tolerance, confidence):
+    """Describe a via point the blend cuts more than allowed, or None."""
+    for offset, cov in zip(blend.via_offset, via_cov):
+        if cov is not None:
+            if not inside_tube(offset, cov, confidence):
+                return f'corner cutting outside the GMR tube ({np.abs(offset).max():.4f} rad)'
+        elif tolerance is not None and np.abs(offset).max() > tolerance:
+            return f'corner cutting {np.abs(offset).max():.4f} rad above the tolerance {tolerance} rad'
+    return None
 
 
 def _limit_problem(blend, limits, dt):

@@ -1,40 +1,35 @@
 """Sequence generated skills into one trajectory (ROS-free orchestration).
 
 Pieces in order: start configuration (at rest) -> skill 1 -> ... -> skill n -> end configuration
-(at rest, optional). A step with a dwell or a gripper event ends at rest: the skill's tail is
-brought to a stop at its last configuration (QP transition), held for the dwell, and the event
-time is reported so the executor can pause there.
+(at rest, optional). A step with a dwell or a gripper event ends at rest: the skill is brought
+to a stop at its last configuration, held for the dwell, and the event time is reported so the
+executor can pause there. How each junction is closed is :mod:`skillblend_blend.joins`'s job
+(default: jerk-limited, C2; the study's LSPB method on request). With ``retime_skills`` each
+skill is first replayed along its own path as fast as the limits allow
+(:mod:`skillblend_blend.retime`), unless its step gave a duration.
 
-Each junction (piece A -> piece B) is closed, in order, by:
-1. ``gmr_tolerance``: a GMR side bends toward the other inside its Σ(t) tube (gap never wider);
-2. ``parabolic_blend``: an LSPB replacing ``blend_window`` samples each side, when the remaining
-   gap is at most ``lspb_max_gap``;
-3. ``qp_transition``: a minimum-acceleration QP from A's end (position, velocity) to B's start;
-4. otherwise the plain rest-to-rest trapezoidal move (as the baseline does).
-With ``time_parameterize`` the blends and transfers are as short as the limits allow; without
-it they take at least as long as the baseline's trapezoidal move over the same gap.
-
-The plain concatenation baseline: the skills as generated, joined by rest-to-rest
-trapezoidal straight-line moves under the same limits (a velocity jump wherever a skill does
-not start or end at rest), dwell holds and events at the same places.
+The plain concatenation baseline: the skills as generated, joined by jerk-limited rest-to-rest
+moves under the same limits (a velocity jump wherever a skill does not start or end at rest),
+dwell holds and events at the same places.
 """
 import dataclasses
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
-from skillblend_blend import gmr_tolerance, lspb, qp_transition
-from skillblend_blend.time_parameterization import Limits, trapezoid_move
+from skillblend_blend import jerk_limited, joins, retime
+from skillblend_blend.joins import DEFAULT_PATH_TOLERANCE, Junction, SequenceError
+from skillblend_blend.time_parameterization import Limits
+
+__all__ = ['SkillTrajectory', 'SequenceOptions', 'SequenceResult', 'GripperEvent', 'Junction', 'SequenceError',
+           'sequence']
 
 DEFAULT_BLEND_WINDOW = 20
-#: How far (x blend_window) a stop or start blend at a moving skill end may grow: stopping from
-#: |v| inside the LSPB's window takes about 4 |v| / a, e.g. 0.57 s (285 samples) from 0.6 rad/s
-#: at the default 4.2 rad/s^2.
-REST_BLEND_WINDOW_FACTOR = 32
 GRIPPER_EVENTS = ('open', 'close')
-
-
-class SequenceError(ValueError):
-    """Bad input or a junction that cannot be closed inside the limits."""
+JOINS = ('jerk_limited', 'lspb')
+#: Relative slack of the final limit check: finite-difference rounding of a profile that rides
+#: exactly on a limit.
+LIMIT_CHECK_TOLERANCE = 1.02
 
 
 @dataclasses.dataclass
@@ -54,6 +49,8 @@ class SkillTrajectory:
         Hold after the step [s].
     gripper : str
         '', 'open' or 'close' after the step.
+    keep_timing : bool
+        True when the step asked for its duration: never retimed.
     """
 
     t: np.ndarray
@@ -63,14 +60,40 @@ class SkillTrajectory:
     method: str = ''
     dwell: float = 0.0
     gripper: str = ''
+    keep_timing: bool = False
 
 
 @dataclasses.dataclass
 class SequenceOptions:
-    """skillblend_msgs/msg/BlendOptions as a dataclass (0 = default for the numbers).
+    """THE blending options: skillblend_msgs/msg/BlendOptions plus the node-level settings.
 
+    The first nine fields are BlendOptions' (0 = default for the numbers); the rest are set by
+    the blend node's parameters. Defaults: every joining method on, jerk-limited joins.
     All four method flags false means no joining method: every junction is the plain rest-to-rest
     move, i.e. the result equals the plain concatenation (the study's "no blend" case).
+
+    Attributes
+    ----------
+    parabolic_blend, qp_transition : bool
+        Bridge junctions (either one: jerk-limited joins; with ``join='lspb'``: LSPB blends for
+        gaps up to ``lspb_max_gap``, QP transitions for the others).
+    blend_window : int
+        Samples replaced each side of a junction (0 = DEFAULT_BLEND_WINDOW); the jerk-limited
+        join's window search steps in multiples of it.
+    gmr_tolerance : bool
+        Close gaps inside the GMR skill's Σ(t) tube first.
+    time_parameterize : bool
+        Bridges as short as the limits allow (else at least the baseline's move time).
+    velocity_scale, acceleration_scale, jerk_scale : float
+        Fractions of the UR5e limits (0 = the defaults in time_parameterization).
+    retime_skills : bool
+        Replay each skill along its path as fast as the limits allow (steps with a duration keep it).
+    join : str
+        'jerk_limited' (default) or 'lspb' (the study's method).
+    path_tolerance : float
+        How far a join may leave the samples it replaces [rad] (joins.DEFAULT_PATH_TOLERANCE).
+    lspb_max_gap, gmr_window, gmr_confidence, qp_solver, qp_knot_dt
+        As the blend node's parameters of the same names.
     """
 
     parabolic_blend: bool = True
@@ -80,11 +103,22 @@ class SequenceOptions:
     time_parameterize: bool = True
     velocity_scale: float = 0.0
     acceleration_scale: float = 0.0
+    jerk_scale: float = 0.0
+    retime_skills: bool = False
+    join: str = 'jerk_limited'
+    path_tolerance: float = DEFAULT_PATH_TOLERANCE
     lspb_max_gap: float = 0.15
     gmr_window: int = 150
     gmr_confidence: float = 0.95
     qp_solver: str = 'clarabel'
     qp_knot_dt: float = 0.02
+
+    def limits(self):
+        """The planning :class:`Limits` these options ask for (raises SequenceError)."""
+        try:
+            return Limits.ur5e(self.velocity_scale, self.acceleration_scale, self.jerk_scale)
+        except ValueError as exc:
+            raise SequenceError(str(exc)) from exc
 
     def resolved(self):
         """Copy with defaults filled in and values validated (raises SequenceError)."""
@@ -92,42 +126,14 @@ class SequenceOptions:
         if out.blend_window < 0:
             raise SequenceError(f'blend_window must be >= 0 (0 = default {DEFAULT_BLEND_WINDOW})')
         out.blend_window = out.blend_window or DEFAULT_BLEND_WINDOW
-        try:
-            Limits.ur5e(out.velocity_scale, out.acceleration_scale)
-        except ValueError as exc:
-            raise SequenceError(str(exc)) from exc
+        if out.join not in JOINS:
+            raise SequenceError(f'join must be one of {JOINS}, not {out.join!r}')
+        if not (np.isfinite(out.path_tolerance) and out.path_tolerance > 0):
+            raise SequenceError('path_tolerance must be > 0 rad')
+        if not 0.0 < out.gmr_confidence < 1.0:
+            raise SequenceError('gmr_confidence must be in (0, 1)')
+        out.limits()
         return out
-
-
-@dataclasses.dataclass
-class Junction:
-    """How one junction was closed.
-
-    Attributes
-    ----------
-    index : int
-        Junction number (0 = start configuration -> first skill).
-    before, after : str
-        Names of the pieces.
-    gap : float
-        max |joint| gap at the junction as generated [rad].
-    residual : float
-        max |joint| gap left after GMR-tolerance closing (what the blend/transfer bridged) [rad].
-    method : str
-        'lspb', 'qp_transition', 'trapezoid' or 'none', prefixed 'gmr_tolerance+' when it moved samples.
-    duration : float
-        Time of the bridging part [s] (blend or transfer, excluding kept skill samples).
-    detail : str
-    """
-
-    index: int
-    before: str
-    after: str
-    gap: float
-    residual: float
-    method: str
-    duration: float
-    detail: str = ''
 
 
 @dataclasses.dataclass
@@ -180,7 +186,7 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
         Bad input (empty, wrong sizes, NaN, out of limits, bad options) or an unclosable junction.
     """
     opts = (options or SequenceOptions()).resolved()
-    limits = Limits.ur5e(opts.velocity_scale, opts.acceleration_scale)
+    limits = opts.limits()
     if not skills:
         raise SequenceError('no steps to sequence')
     if not (np.isfinite(dt) and dt > 0):
@@ -191,6 +197,11 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
     for i, skill in enumerate(skills):
         q = _resample(skill, dt, i, limits)
         cov = None if skill.covariance is None else _resample_cov(skill, dt, len(q))
+        if opts.retime_skills and not skill.keep_timing:
+            try:
+                q, cov = retime.retime(q, dt, limits, cov)
+            except retime.RetimeError as exc:
+                raise SequenceError(f'step {i} ({skill.name}): {exc}') from None
         if skill.gripper not in ('',) + GRIPPER_EVENTS:
             raise SequenceError(f"step {i}: gripper must be '', 'open' or 'close', not {skill.gripper!r}")
         if not (np.isfinite(skill.dwell) and skill.dwell >= 0):
@@ -207,7 +218,7 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
     if any((opts.parabolic_blend, opts.gmr_tolerance, opts.qp_transition, opts.time_parameterize)):
         # Against the UR5e limits themselves: skills keep their taught accelerations, which may
         # exceed the planning scales; the joins between them are planned inside the scales.
-        _check_limits(blended, dt, Limits.ur5e(1.0, 1.0))
+        _check_limits(blended, dt, Limits.ceiling(), jerk=opts.join == 'jerk_limited')
     plain, _, plain_events, pjt = _join(pieces, opts, limits, dt, blended=False)
     t = np.arange(len(blended)) * dt
     pt = np.arange(len(plain)) * dt
@@ -247,9 +258,13 @@ def _resample(skill, dt, i, limits):
         raise SequenceError(f'step {i} ({skill.name}): trajectory leaves the UR5e joint limits')
     if np.allclose(np.diff(t), dt, rtol=0, atol=1e-9):
         return q.copy()
-    n = int(round((t[-1] - t[0]) / dt)) + 1
-    tn = t[0] + np.arange(n) * dt
-    return np.stack([np.interp(tn, t, q[:, j]) for j in range(6)], axis=1)
+    # A cubic spline through the samples (C2, unlike linear interpolation, whose kinks would be
+    # acceleration spikes), ending on the last sample whatever the duration's remainder.
+    n = max(int(round((t[-1] - t[0]) / dt)), 1) + 1
+    tn = t[0] + np.linspace(0.0, t[-1] - t[0], n)
+    out = CubicSpline(t, q, bc_type='natural')(tn)
+    out[0], out[-1] = q[0], q[-1]
+    return out
 
 
 def _resample_cov(skill, dt, n):
@@ -262,150 +277,51 @@ def _resample_cov(skill, dt, n):
     return cov[idx]
 
 
-def _end_velocity(q, dt, at):
-    if len(q) < 2:
-        return np.zeros(q.shape[1])
-    return (q[-1] - q[-2]) / dt if at == 'end' else (q[1] - q[0]) / dt
-
-
 def _join(pieces, opts, limits, dt, blended):
     """Concatenate pieces, closing each junction; returns (q, junctions, events, junction_times)."""
     out = pieces[0].q.copy()
     junctions, events, junction_times = [], [], []
-    prev_cov = pieces[0].cov
+    n_piece = len(out)
     for k in range(1, len(pieces)):
-        piece = pieces[k]
-        nxt = piece.q.copy()
-        gap = float(np.abs(nxt[0] - out[-1]).max())
+        prev, piece = pieces[k - 1], pieces[k]
         if blended:
-            out, nxt, junction, bridge_start = _close(out, prev_cov, piece, nxt, gap, k - 1, pieces, opts, limits, dt)
+            before = joins.Side(out, prev.name, prev.rest, prev.cov, n_piece)
+            after = joins.Side(piece.q, piece.name, piece.rest, piece.cov)
+            out, nxt, junction, bridge_start = joins.close(before, after, k - 1, opts, limits, dt)
             junctions.append(junction)
         else:
-            if gap > 1e-12:
-                _, move = trapezoid_move(out[-1], nxt[0], limits, dt)
-                out = np.vstack([out, move[1:-1]])
+            nxt = piece.q
+            if np.abs(nxt[0] - out[-1]).max() > 1e-12:
+                move = jerk_limited.rest_to_rest(out[-1], nxt[0], limits, dt)
+                out = np.vstack([out, move.q[1:-1]])
             bridge_start = len(out)
         junction_times.append(bridge_start * dt)
         offset = len(out)
         out = np.vstack([out, nxt])
-        prev_cov = piece.cov
+        n_piece = len(nxt)
         if piece.event:
             # the rest piece's first sample is the stop point
             events.append(GripperEvent(offset, offset * dt, piece.event))
     return out, junctions, events, junction_times
 
 
-def _close(out, prev_cov, piece, nxt, gap, index, pieces, opts, limits, dt):
-    before_name, after_name = pieces[index].name, piece.name
-    method_prefix = ''
-    detail = []
-    # 1. GMR tolerance: only on skill samples, only when it helps.
-    if opts.gmr_tolerance and gap > 1e-9:
-        if prev_cov is not None and len(out) >= len(prev_cov) and not pieces[index].rest:
-            n_skill = len(prev_cov)
-            res = gmr_tolerance.close_gap(out[-n_skill:], prev_cov, nxt[0], 'end', opts.gmr_window,
-                                          opts.gmr_confidence, dt, limits.velocity, limits.acceleration)
-            if res.alpha > 0:
-                out = np.vstack([out[:-n_skill], res.q])
-                method_prefix = 'gmr_tolerance+'
-                detail.append(f'{before_name} end closed {res.alpha:.0%}')
-        if piece.cov is not None and not piece.rest:
-            res = gmr_tolerance.close_gap(nxt, piece.cov, out[-1], 'start', opts.gmr_window, opts.gmr_confidence,
-                                          dt, limits.velocity, limits.acceleration)
-            if res.alpha > 0:
-                nxt = res.q
-                method_prefix = 'gmr_tolerance+'
-                detail.append(f'{after_name} start closed {res.alpha:.0%}')
-    residual = float(np.abs(nxt[0] - out[-1]).max())
-    # The baseline's duration over the residual gap: the floor when not time-parameterising.
-    floor = 0.0
-    if not opts.time_parameterize and residual > 1e-12:
-        floor = trapezoid_move(out[-1], nxt[0], limits, dt)[0][-1]
-    errors = []
-    if opts.parabolic_blend and residual <= opts.lspb_max_gap and not (residual <= 1e-9 and _at_rest_join(out, nxt)):
-        try:
-            jb = lspb.junction_blend(out, nxt, dt, opts.blend_window, limits, gap_time=floor)
-            joined_before = np.vstack([out[:jb.n_keep_before], jb.blend.q[1:-1]])
-            junction = Junction(index, before_name, after_name, gap, residual, method_prefix + 'lspb',
-                                jb.blend.t[-1], '; '.join(detail + [f'window {jb.window}']))
-            return joined_before, nxt[jb.n_skip_after:], junction, jb.n_keep_before
-        except lspb.BlendError as exc:
-            errors.append(f'lspb: {exc}')
-    if residual <= 1e-9 and _at_rest_join(out, nxt):
-        return out, nxt[1:], Junction(index, before_name, after_name, gap, residual, method_prefix + 'none', 0.0,
-                                      '; '.join(detail)), len(out)
-    v0, v1 = _end_velocity(out, dt, 'end'), _end_velocity(nxt, dt, 'start')
-    if opts.qp_transition:
-        # Like the LSPB, the transition replaces up to blend_window skill samples each side
-        # (never samples of a rest piece), so it starts before the skill ends instead of after.
-        wa = 0 if pieces[index].rest else min(opts.blend_window, (len(out) - 1) // 2)
-        wb = 0 if piece.rest else min(opts.blend_window, (len(nxt) - 1) // 2)
-        qa, qb = out[:len(out) - wa], nxt[wb:]
-        try:
-            tr = qp_transition.solve_transition(qa[-1], _end_velocity(qa, dt, 'end'), qb[0],
-                                                _end_velocity(qb, dt, 'start'), limits, dt,
-                                                knot_dt=opts.qp_knot_dt, solver=opts.qp_solver,
-                                                min_duration=floor)
-            junction = Junction(index, before_name, after_name, gap, residual, method_prefix + 'qp_transition',
-                                tr.t[-1], '; '.join(detail + [f'window {max(wa, wb)}, {tr.attempts} solve(s), '
-                                                              f'{tr.solve_time * 1e3:.1f} ms']))
-            return np.vstack([qa, tr.q[1:-1]]), qb, junction, len(qa)
-        except qp_transition.TransitionError as exc:
-            errors.append(f'qp_transition: {exc}')
-    if errors and np.abs(v0).max() + np.abs(v1).max() > 1e-6:
-        raise SequenceError(f'junction {index} ({before_name} -> {after_name}) cannot be closed inside the '
-                            f'limits: {"; ".join(errors)}')
-    if residual <= 1e-12:
-        return out, nxt[1:], Junction(index, before_name, after_name, gap, residual, 'none', 0.0), len(out)
-    t_move, move = trapezoid_move(out[-1], nxt[0], limits, dt)
-    if opts.parabolic_blend and np.abs(v0).max() + np.abs(v1).max() > 1e-6:
-        # A rest-to-rest transfer between moving skill ends would leave a velocity jump at each
-        # end. Blend (LSPB) the skill's end to rest at its own last configuration, transfer,
-        # and blend from rest into the next skill: the stop and start blends never compete with
-        # the transfer's acceleration (blending into the accelerating transfer cannot meet it).
-        try:
-            head, windows = out, []
-            if np.abs(v0).max() > 1e-6:
-                stop = lspb.junction_blend(out, out[-1:], dt, opts.blend_window, limits,
-                                           max_window_factor=REST_BLEND_WINDOW_FACTOR)
-                head = np.vstack([out[:stop.n_keep_before], stop.blend.q[1:]])
-                windows.append(stop.window)
-            tail = nxt
-            if np.abs(v1).max() > 1e-6:
-                go = lspb.junction_blend(nxt[:1], nxt, dt, opts.blend_window, limits,
-                                         max_window_factor=REST_BLEND_WINDOW_FACTOR)
-                tail = np.vstack([go.blend.q[:-1], nxt[go.n_skip_after:]])
-                windows.append(go.window)
-            t_move, move = trapezoid_move(head[-1], tail[0], limits, dt)
-            junction = Junction(index, before_name, after_name, gap, residual, method_prefix + 'lspb+trapezoid',
-                                t_move[-1], '; '.join(detail + errors + [f'stop/start windows {windows}']))
-            keep = len(head) if np.abs(v0).max() <= 1e-6 else stop.n_keep_before
-            return np.vstack([head, move[1:-1]]), tail, junction, keep
-        except lspb.BlendError as exc:
-            errors.append(f'lspb to and from rest: {exc}')
-    junction = Junction(index, before_name, after_name, gap, residual, method_prefix + 'trapezoid', t_move[-1],
-                        '; '.join(detail + errors))
-    return np.vstack([out, move[1:-1]]), nxt, junction, len(out)
-
-
-def _check_limits(q, dt, limits, tolerance=1.02):
-    """Raise SequenceError if the blended samples leave the given velocity/acceleration limits.
+def _check_limits(q, dt, limits, tolerance=LIMIT_CHECK_TOLERANCE, jerk=True):
+    """Raise SequenceError if the blended samples leave the given velocity/acceleration(/jerk) limits.
 
     The last line of defence: a joining method that is not applicable must fail the request with a
     reason, never return a trajectory the driver would reject. ``tolerance`` allows the
-    finite-difference rounding of a profile that rides exactly on a limit.
+    finite-difference rounding of a profile that rides exactly on a limit. Jerk is checked for
+    the jerk-limited joins (the study's LSPB joins have acceleration steps by construction).
     """
     qd = np.diff(q, axis=0) / dt
     qdd = np.diff(qd, axis=0) / dt
-    for name, value, limit in (('velocity', qd, limits.velocity), ('acceleration', qdd, limits.acceleration)):
+    checks = [('velocity', qd, limits.velocity), ('acceleration', qdd, limits.acceleration)]
+    if jerk:
+        checks.append(('jerk', np.diff(qdd, axis=0) / dt, limits.jerk))
+    for name, value, limit in checks:
         ratio = np.abs(value) / limit
         if len(ratio) and ratio.max() > tolerance:
             i, j = np.unravel_index(np.argmax(ratio), ratio.shape)
             raise SequenceError(f'the blended trajectory exceeds the UR5e {name} limit at t = {i * dt:.3f} s '
-                                f'(joint {j}: {ratio.max():.2f} x the UR5e limit); enable qp_transition or '
-                                f'lower the scales')
-
-
-def _at_rest_join(a, b):
-    """Both sides at rest at the same configuration: nothing to blend."""
-    return (len(a) < 2 or np.allclose(a[-1], a[-2], atol=1e-12)) and (len(b) < 2 or np.allclose(b[0], b[1], atol=1e-12))
+                                f'(joint {j}: {ratio.max():.2f} x the UR5e limit); lower the scales, or the '
+                                f'skill there is rougher than the UR5e allows')

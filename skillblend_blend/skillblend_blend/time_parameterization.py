@@ -1,32 +1,37 @@
-"""Time parameterisation under joint velocity/acceleration limits.
+"""Planning limits and time-optimal bounds under joint velocity/acceleration(/jerk) limits.
 
-Skills keep their own timing; what is retimed here are the transfers and blends between them:
-
-- :class:`Limits`: the UR5e limits times the user's scales (BlendOptions).
+- :class:`Limits`: the limits a plan is made under, the UR5e limits times the user's scales
+  (BlendOptions). The defaults (``DEFAULT_*``) are documented here and nowhere else.
 - :func:`min_time_1d` / :func:`min_transition_time`: time-optimal double-integrator bound
-  from (q0, v0) to (q1, v1) per joint; the QP transition and LSPB gap segments start from it.
+  from (q0, v0) to (q1, v1) per joint; the LSPB gap segments and QP transitions start from it.
 - :func:`shortest_fit`: grow-then-bisect search for the shortest duration a construction
   (LSPB gap segment, QP transition) fits in.
-- :func:`trapezoid_move`: synchronised rest-to-rest straight-line move (trapezoidal path
-  speed), the plain-concatenation baseline and the fallback transfer.
-- :func:`topp_retime`: TOPP-style forward/backward pass over a geometric path (x = sdot^2
-  on a grid in path length; the discretisation of Pham and Pham's TOPP-RA), time-optimal up
-  to the grid, compared with the ``toppra`` package in bench/.
+- :func:`trapezoid_move`: synchronised rest-to-rest straight-line move with a trapezoidal path
+  speed (jerk unbounded): the fallback transfer of the study's LSPB method.
+
+Jerk-limited moves are in :mod:`skillblend_blend.jerk_limited` (Ruckig) and retiming of a skill
+along its path in :mod:`skillblend_blend.retime` (toppra).
 """
 import dataclasses
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from skillblend_driver import ur5e
 
-#: Default planning scales (BlendOptions 0 = these). Transfers are time-optimal, so a plan's peak
-#: acceleration is the acceleration limit in use: 0.3 x 800 deg/s^2 = 4.2 rad/s^2 (three times
-#: UR's own movej default of 1.4 rad/s^2; the bringup's moves use 0.3 too). At 0.5 the transfers
-#: peaked at 7 rad/s^2, only 62 % below the 18 rad/s^2 step of plain DMP concatenation on the
-#: reference sequence; bench/bench_blend.py prints that ratio and the durations per scale.
-DEFAULT_VELOCITY_SCALE = 0.5
-DEFAULT_ACCELERATION_SCALE = 0.3
+#: UR's movej defaults (PolyScope / URScript ``movej(q, a=1.4, v=1.05)``): what a UR5e user
+#: expects a joint move to do, and the anchor of the planning defaults below.
+UR_MOVEJ_VELOCITY = 1.05        # [rad/s]
+UR_MOVEJ_ACCELERATION = 1.4     # [rad/s^2]
+#: Default planning jerk [rad/s^3]: the acceleration limit is reached in 1.4 / 4.2 = 0.33 s.
+#: Measured on the real object-B sequence (bench/bench_blend.py prints it per jerk_scale): the
+#: transfers' RMS jerk stays inside the issue's 3.2 rad/s^3 budget at this value.
+DEFAULT_JERK = 4.2
+
+#: Default planning scales (BlendOptions 0 = these): fractions of the UR5e ceilings in
+#: ``skillblend_driver.ur5e`` that give exactly the movej defaults above and DEFAULT_JERK.
+DEFAULT_VELOCITY_SCALE = UR_MOVEJ_VELOCITY / float(ur5e.VELOCITY_LIMITS.max())
+DEFAULT_ACCELERATION_SCALE = UR_MOVEJ_ACCELERATION / float(ur5e.ACCELERATION_LIMITS.max())
+DEFAULT_JERK_SCALE = DEFAULT_JERK / float(ur5e.JERK_LIMITS.max())
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,16 +46,24 @@ class Limits:
         [rad/s], already scaled.
     acceleration : ndarray, shape (6,)
         [rad/s^2], already scaled.
+    jerk : ndarray, shape (6,)
+        [rad/s^3], already scaled.
     """
 
     lower: np.ndarray
     upper: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+    jerk: np.ndarray
 
     @classmethod
-    def ur5e(cls, velocity_scale=0.0, acceleration_scale=0.0):
+    def ur5e(cls, velocity_scale=0.0, acceleration_scale=0.0, jerk_scale=0.0):
         """UR5e limits times the scales; 0 means the default (DEFAULT_*_SCALE). Scales must be in (0, 1].
+
+        Parameters
+        ----------
+        velocity_scale, acceleration_scale, jerk_scale : float
+            Fractions of ``ur5e.VELOCITY_LIMITS``, ``ACCELERATION_LIMITS``, ``JERK_LIMITS`` [1].
 
         Raises
         ------
@@ -59,8 +72,14 @@ class Limits:
         """
         vs = _scale(velocity_scale, DEFAULT_VELOCITY_SCALE, 'velocity_scale')
         acs = _scale(acceleration_scale, DEFAULT_ACCELERATION_SCALE, 'acceleration_scale')
+        js = _scale(jerk_scale, DEFAULT_JERK_SCALE, 'jerk_scale')
         return cls(ur5e.POSITION_LOWER.copy(), ur5e.POSITION_UPPER.copy(),
-                   ur5e.VELOCITY_LIMITS * vs, ur5e.ACCELERATION_LIMITS * acs)
+                   ur5e.VELOCITY_LIMITS * vs, ur5e.ACCELERATION_LIMITS * acs, ur5e.JERK_LIMITS * js)
+
+    @classmethod
+    def ceiling(cls):
+        """The UR5e limits themselves (scales 1): what no sample of a plan may exceed."""
+        return cls.ur5e(1.0, 1.0, 1.0)
 
 
 def _scale(value, default, name):
@@ -202,111 +221,3 @@ def _trapezoid_s(tau, T, sd_max, sdd_max):
                  np.where(tau <= T - ta, 0.5 * sdd_max * ta ** 2 + vp * (tau - ta),
                           1.0 - 0.5 * sdd_max * (T - tau) ** 2))
     return np.clip(s, 0.0, 1.0)
-
-
-def topp_retime(path, limits, dt, start_velocity=None, end_velocity=None, margin=0.02):
-    """Retime a geometric joint path as fast as ``limits`` allow (forward/backward TOPP pass).
-
-    The path is parameterised by cumulative joint-space chord length s; with x = sdot^2 and
-    u = sddot, each grid point constrains |q'(s) sdot| <= v and |q'(s) u + q''(s) x| <= a, and
-    x[i+1] = x[i] + 2 ds u[i]. A backward pass computes the largest controllable x at each grid
-    point, a forward pass the largest reachable; the result is resampled at ``dt`` on a cubic
-    spline of the path. ``margin`` shrinks the limits slightly so the spline resampling stays
-    inside the real limits.
-
-    Parameters
-    ----------
-    path : array_like, shape (m, dof)
-        Waypoints [rad], m >= 2, distinct consecutive points.
-    limits : Limits
-    dt : float
-        Output sample period [s].
-    start_velocity, end_velocity : array_like, shape (dof,), optional
-        Joint velocity at the ends [rad/s]; only its magnitude along the path tangent is used
-        (None = at rest).
-
-    Returns
-    -------
-    t : ndarray, shape (n,)
-    q : ndarray, shape (n, dof)
-    """
-    path = np.asarray(path, dtype=float)
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    keep = np.concatenate([[True], seg > 1e-12])
-    path = path[keep]
-    if len(path) < 2:
-        return np.array([0.0]), path[:1].copy()
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
-    spline = CubicSpline(s, path, bc_type='natural')
-    dq = spline(s, 1)
-    ddq = spline(s, 2)
-    vlim = limits.velocity * (1.0 - margin)
-    alim = limits.acceleration * (1.0 - margin)
-
-    def u_range(i, x):
-        lo, hi = -np.inf, np.inf
-        for j in range(dq.shape[1]):
-            c, b = dq[i, j], ddq[i, j] * x
-            if abs(c) < 1e-9:
-                if abs(b) > alim[j]:
-                    return np.inf, -np.inf
-                continue
-            u1, u2 = (-alim[j] - b) / c, (alim[j] - b) / c
-            lo, hi = max(lo, min(u1, u2)), min(hi, max(u1, u2))
-        return lo, hi
-
-    m = len(s)
-    x_max = np.min((vlim / np.maximum(np.abs(dq), 1e-12)) ** 2, axis=1)
-    for i in range(m):  # acceleration-limited maximum velocity curve, by bisection
-        lo_x, hi_x = 0.0, x_max[i]
-        if u_range(i, hi_x)[0] > u_range(i, hi_x)[1]:
-            for _ in range(40):
-                mid = 0.5 * (lo_x + hi_x)
-                lo_u, hi_u = u_range(i, mid)
-                lo_x, hi_x = (mid, hi_x) if lo_u <= hi_u else (lo_x, mid)
-            x_max[i] = lo_x
-
-    def path_speed2(v, i):
-        # joint velocity v = q'(s) sdot  ->  sdot = v . q' / |q'|^2 (least squares)
-        if v is None:
-            return 0.0
-        return float((np.dot(v, dq[i]) / np.dot(dq[i], dq[i])) ** 2)
-
-    x_start = min(path_speed2(start_velocity, 0), x_max[0])
-    x_end = min(path_speed2(end_velocity, -1), x_max[-1])
-    ds = np.diff(s)
-    # Backward pass: largest x[i] that can still decelerate into x[i+1].
-    xb = x_max.copy()
-    xb[-1] = x_end
-    for i in range(m - 2, -1, -1):
-        lo_x, hi_x = 0.0, xb[i]
-
-        def ok(x, i=i):
-            lo_u, hi_u = u_range(i, x)
-            return lo_u <= hi_u and x + 2 * ds[i] * lo_u <= xb[i + 1] + 1e-12
-
-        if not ok(hi_x):
-            for _ in range(40):
-                mid = 0.5 * (lo_x + hi_x)
-                lo_x, hi_x = (mid, hi_x) if ok(mid) else (lo_x, mid)
-            xb[i] = lo_x
-    # Forward pass: accelerate as hard as allowed, never above the controllable set.
-    x = np.zeros(m)
-    x[0] = min(x_start, xb[0])
-    for i in range(m - 1):
-        hi_u = u_range(i, x[i])[1]
-        x[i + 1] = max(min(xb[i + 1], x[i] + 2 * ds[i] * hi_u), 0.0)
-    sd = np.sqrt(np.maximum(x, 0.0))
-    dt_seg = 2 * ds / np.maximum(sd[:-1] + sd[1:], 1e-12)
-    t_grid = np.concatenate([[0.0], np.cumsum(dt_seg)])
-    # s(t) is piecewise quadratic (constant u per interval); sample it at dt.
-    n_steps = max(int(np.ceil(t_grid[-1] / dt - 1e-9)), 1)
-    t = np.arange(n_steps + 1) * dt
-    tau = t * (t_grid[-1] / (n_steps * dt))  # stretch to whole samples (slower, still feasible)
-    k = np.clip(np.searchsorted(t_grid, tau, side='right') - 1, 0, m - 2)
-    u = (x[k + 1] - x[k]) / (2 * ds[k])
-    h = tau - t_grid[k]
-    s_t = np.clip(s[k] + sd[k] * h + 0.5 * u * h ** 2, 0.0, s[-1])
-    q = spline(s_t)
-    q[0], q[-1] = path[0], path[-1]
-    return t, q

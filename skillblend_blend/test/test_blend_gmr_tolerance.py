@@ -32,7 +32,7 @@ def test_gap_never_widens_and_rest_untouched(at, scale):
         # inside each sample's own 95 % tube
         d = r.q - q
         m2 = np.einsum('ki,kij,kj->k', d, np.linalg.inv(cov), d)
-        assert np.all(m2 <= chi2.ppf(0.95, 6) * (1 + 1e-9))
+        assert np.all(m2 <= chi2.ppf(0.95, 1) * (1 + 1e-9))  # a move along one direction: 1 dof
         # smooth: no step larger than the skill's own plus the ramp's (max slope 15/8 of alpha*gap per window)
         step = np.abs(np.diff(d, axis=0)).max()
         assert step <= 15 / 8 * r.alpha * np.abs(target - q[end]).max() / 100 * 1.01 + 1e-15
@@ -51,3 +51,21 @@ def test_shape_errors():
         close_gap(q, cov[:-1], q[-1], 'end')
     with pytest.raises(ValueError):
         close_gap(q, cov, q[-1], 'middle')
+
+
+def test_a_move_along_one_joint_stays_inside_the_stated_95_percent():
+    # Σ = σ² I and a gap along joint 0 only: the demonstrations put 95 % of their samples within
+    # 1.96 σ of the mean along that joint (normal quantile), so no sample may move further.
+    # The old bound, χ²(0.95, dof = 6) = 12.59, let it move 3.55 σ (99.96 %).
+    n, sigma = 300, 0.01
+    q = np.zeros((n, 6))
+    cov = np.tile(np.eye(6) * sigma ** 2, (n, 1, 1))
+    target = np.zeros(6)
+    target[0] = 10 * sigma
+    r = close_gap(q, cov, target, 'end', window=100, confidence=0.95)
+    assert np.abs(r.q[:, 0]).max() / sigma == pytest.approx(1.959964, rel=1e-6)
+    assert np.abs(r.q[:, 1:]).max() == 0.0
+    assert r.gap_after < r.gap_before
+    # the stated confidence is what is used: 99 % -> 2.576 σ
+    r99 = close_gap(q, cov, target, 'end', window=100, confidence=0.99)
+    assert np.abs(r99.q[:, 0]).max() / sigma == pytest.approx(2.575829, rel=1e-6)

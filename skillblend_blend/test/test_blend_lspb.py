@@ -2,11 +2,13 @@
 import numpy as np
 import pytest
 
-from skillblend_blend.lspb import BlendError, junction_blend, lspb, velocity_at
+from skillblend_blend.lspb import BlendError, junction_blend, lspb
 from skillblend_blend.metrics import derivatives
 from skillblend_blend.time_parameterization import Limits
 
 DT = 0.002
+#: The reference study's planning scales (velocity 0.5, acceleration 0.3 of the UR5e limits).
+STUDY = Limits.ur5e(0.5, 0.3)
 
 
 def test_single_via_matches_textbook_parabolic_blend():
@@ -29,8 +31,9 @@ def test_ends_match_neighbour_position_and_velocity():
     tau = np.array([0.0, 0.4, 0.9, 1.3])
     v0, v1 = rng.uniform(-0.5, 0.5, 6), rng.uniform(-0.5, 0.5, 6)
     b = lspb(knots, tau, v0, v1, np.array([0.1, 0.3, 0.3, 0.1]), DT)
-    v = velocity_at(b, [0.0, 1.3])
-    assert np.allclose(v[0], v0) and np.allclose(v[1], v1)
+    # first and last interval velocities: the end velocities plus half a sample of the end blends
+    v = np.diff(b.q[[0, 1, -2, -1]], axis=0)[[0, 2]] / DT
+    assert np.allclose(v[0], v0 + b.accelerations[0] * DT / 2) and np.allclose(v[1], v1 - b.accelerations[-1] * DT / 2)
     assert np.allclose(b.q[0], knots[0]) and np.allclose(b.q[-1], knots[-1])
     # Continuity: no sample-to-sample velocity change bigger than the largest blend acceleration allows.
     qd, _, _ = derivatives(b.t, b.q)
@@ -55,7 +58,7 @@ def two_skills(gap):
 @pytest.mark.parametrize('gap', [np.zeros(6), np.array([0.03, -0.02, 0.05, 0.0, 0.01, -0.04])])
 def test_junction_is_continuous_and_inside_limits(gap):
     a, b = two_skills(gap)
-    limits = Limits.ur5e()
+    limits = STUDY
     jb = junction_blend(a, b, DT, 20, limits)
     joined = jb.splice(a, b)
     n_keep = jb.n_keep_before
@@ -80,9 +83,9 @@ def test_junction_is_continuous_and_inside_limits(gap):
 def test_rest_point_to_skill():
     a, b = two_skills(np.zeros(6))
     rest = (b[0] - 0.02)[None, :]
-    jb = junction_blend(rest, b, DT, 20, Limits.ur5e())
+    jb = junction_blend(rest, b, DT, 20, STUDY)
     assert np.allclose(jb.blend.q[0], rest[0])
-    assert np.allclose(velocity_at(jb.blend, [0.0])[0], 0.0)
+    assert np.allclose((jb.blend.q[1] - jb.blend.q[0]) / DT, jb.blend.accelerations[0] * DT / 2)
 
 
 def test_time_parameterised_gap_segment_is_the_shortest_that_fits():
@@ -90,7 +93,7 @@ def test_time_parameterised_gap_segment_is_the_shortest_that_fits():
     # segment found (growth, then bisection) fits, and one sample shorter exceeds a limit.
     from skillblend_blend.lspb import _choose_blends, _limit_problem
     a, b = two_skills(np.array([0.12, -0.05, 0.1, 0.0, 0.02, -0.1]))
-    limits = Limits.ur5e()
+    limits = STUDY
     jb = junction_blend(a, b, DT, 20, limits)
     w, tau = jb.window, jb.blend.knot_times
     assert len(tau) == 4 and _limit_problem(jb.blend, limits, DT) is None  # [window, gap, window]
@@ -103,3 +106,24 @@ def test_time_parameterised_gap_segment_is_the_shortest_that_fits():
         assert _limit_problem(blend, limits, DT) is not None, 'one sample shorter also fits'
     except BlendError:
         pass  # one sample shorter cannot even be built
+
+
+def test_corner_cutting_at_the_via_points_is_bounded():
+    # Skills that meet with different velocities: the via point (the junction) is cut by
+    # |a| tb^2 / 8; unbounded before the fix (via_deviation was computed and never checked).
+    t = np.arange(0, 1.0, DT)[:, None]
+    a = 0.3 * t * np.ones((1, 6))
+    b = a[-1] + 0.1 * t * np.ones((1, 6))
+    limits = STUDY
+    free = junction_blend(a, b, DT, 40, limits)
+    assert free.blend.via_deviation.max() > 2e-3  # what the unbounded blend cuts
+    bounded = junction_blend(a, b, DT, 40, limits, via_tolerance=2e-3)
+    assert bounded.blend.via_deviation.max() <= 2e-3
+    # with a GMR covariance at the via: inside its 95 % band along the offset (1.96 sigma)
+    sigma = 3e-3
+    cov = np.eye(6) * sigma ** 2
+    tube = junction_blend(a, b, DT, 40, limits, via_covariance=(cov, None))
+    off = tube.blend.via_offset[0]
+    assert np.sqrt(off @ off) / sigma <= 1.96 * (1 + 1e-6)
+    with pytest.raises(BlendError, match='corner cutting|acceleration'):
+        junction_blend(a, b, DT, 40, limits, via_tolerance=1e-7, max_window_factor=1)

@@ -25,7 +25,7 @@ def check(tr, q0, v0, q1, v1, limits):
 
 @pytest.mark.parametrize('solver', ['clarabel', 'osqp'])
 def test_home_to_up_b_start_with_moving_end(solver):
-    limits = Limits.ur5e()
+    limits = Limits.ur5e(0.5, 0.3)
     v1 = np.array([0.05, -0.02, 0.0, 0.03, 0.0, -0.04])
     tr = solve_transition(ur5e.HOME, np.zeros(6), UP_B_START, v1, limits, DT, solver=solver)
     check(tr, ur5e.HOME, np.zeros(6), UP_B_START, v1, limits)
@@ -45,7 +45,7 @@ def test_exact_knots_and_jerk_objective():
 
 def test_position_bound_is_respected_when_velocity_points_out():
     # Start next to the elbow's upper bound, moving toward it: the QP must turn back in time.
-    limits = Limits.ur5e()
+    limits = Limits.ur5e(0.5, 0.3)
     v0 = np.zeros(6)
     v0[2] = 0.5
     q0 = ur5e.HOME.copy()
@@ -59,7 +59,7 @@ def test_a_bound_left_out_and_crossed_is_solved_again_with_it(monkeypatch):
     # Elbow moving at 0.5 rad/s toward its upper bound, to rest 0.02 rad below it, while wrist 3
     # needs 1.7 s: the minimum-acceleration answer without the elbow's bound overshoots past pi.
     import skillblend_blend.qp_transition as qp
-    limits = Limits.ur5e()
+    limits = Limits.ur5e(0.5, 0.3)
     v0 = np.zeros(6)
     v0[2] = 0.5
     q0, q1 = ur5e.HOME.copy(), ur5e.HOME.copy()
@@ -88,7 +88,7 @@ def test_bounds_far_from_the_move_change_nothing():
     import qpsolvers
 
     from skillblend_blend.qp_transition import build_problem, near_bounds
-    limits = Limits.ur5e()
+    limits = Limits.ur5e(0.5, 0.3)
     v1 = np.array([0.05, -0.02, 0.0, 0.03, 0.0, -0.04])
     assert not near_bounds(ur5e.HOME, np.zeros(6), UP_B_START, v1, limits).any()
     xs = []
@@ -101,7 +101,7 @@ def test_bounds_far_from_the_move_change_nothing():
 
 
 def test_infeasible_and_bad_input_raise():
-    limits = Limits.ur5e()
+    limits = Limits.ur5e(0.5, 0.3)
     q0 = ur5e.HOME.copy()
     q0[2] = np.pi - 1e-4
     v0 = np.zeros(6)

@@ -53,7 +53,7 @@ def test_blended_is_continuous_inside_limits_and_baseline_jumps(moving_ends, wit
         # the baseline stops dead where a trimmed skill is still moving
         assert mp.max_velocity_jump > 5 * m.max_velocity_jump
     methods = [j.method for j in r.junctions]
-    assert 'qp_transition' in methods[0] and ('lspb' in methods[1] or methods[1] == 'gmr_tolerance+none')
+    assert all(m.endswith('jerk_limited') or m.endswith('none') for m in methods), methods
     if with_cov:
         assert any(x.startswith('gmr_tolerance+') for x in methods)
     assert all(j.residual <= j.gap + 1e-12 for j in r.junctions)
@@ -96,18 +96,57 @@ def test_bad_options_and_input():
         sequence(bad, ur5e.HOME)
 
 
+def smooth_skills(moving_ends):
+    """Two reaches whose own jerk (d 4 pi^2 / T^3 <= 1.6 rad/s^3) is below the default jerk limit."""
+    a = ur5e.HOME + np.array([0.3, -0.1, 0.0, 0.14, -0.03, -1.2])
+    b = a + np.array([0.5, 0.45, 0.43, -0.88, 0.0, 0.36])
+    out = []
+    for (q0, q1, T, name) in ((a, b, 4.0, 'up'), (b + 0.03, a + 0.02, 3.5, 'down')):
+        t, q = reach(q0, q1, T, moving_ends)
+        out.append(SkillTrajectory(t, q, None, name, 'dmp'))
+    return out
+
+
+@pytest.mark.parametrize('moving_ends', [False, True])
+@pytest.mark.parametrize('join_window', [0, 20])
+def test_every_junction_is_c2_and_jerk_limited(moving_ends, join_window):
+    # home -> up (dwell, close) -> down (open) -> home: transfers, a stop, a dwell, a start from
+    # rest and gripper events. Expectations from the limits alone (independent of Ruckig):
+    # the second differences change by at most j dt per sample, and no sample exceeds v, a, j.
+    steps = smooth_skills(moving_ends)
+    steps[0].dwell, steps[0].gripper = 0.5, 'close'
+    steps[1].gripper = 'open'
+    r = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(blend_window=join_window), DT)
+    limits = Limits.ur5e()
+    qd = np.diff(r.q, axis=0) / DT
+    qdd = np.diff(qd, axis=0) / DT
+    qddd = np.diff(qdd, axis=0) / DT
+    assert np.all(ur5e.within_position_limits(r.q))
+    assert np.all(np.abs(qd) <= limits.velocity * (1 + 1e-6))
+    assert np.all(np.abs(qdd) <= limits.acceleration * (1 + 1e-3))
+    # q̈ continuous: its largest sample-to-sample change is the jerk limit times dt (seams included)
+    assert np.all(np.abs(np.diff(qdd, axis=0)) <= limits.jerk * DT * 1.05)
+    assert np.all(np.abs(qddd) <= limits.jerk * 1.05)
+    # at rest where the events are: a jerk-limited arrival ends with |v| <= j dt^2 and
+    # |a| <= j dt on its last interval
+    for e in r.events:
+        assert np.all(np.abs(qd[e.index - 1]) <= limits.jerk * DT ** 2)
+        assert np.all(np.abs(qdd[e.index - 2]) <= limits.jerk * DT * 1.01)
+    assert [j.method for j in r.junctions].count('jerk_limited') >= 3
+
+
 def test_without_time_parameterisation_bridges_take_at_least_the_baseline_time():
-    from skillblend_blend.time_parameterization import trapezoid_move
+    from skillblend_blend.jerk_limited import rest_to_rest
     steps = skills(True)
     fast = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT)
     slow = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(time_parameterize=False), DT)
     limits = Limits.ur5e()
     for j_fast, j_slow in zip(fast.junctions, slow.junctions):
-        if j_slow.method.endswith('qp_transition'):
-            # the rest-to-rest trapezoid over the same residual gap (the baseline's move) is the floor
+        if j_slow.method.endswith('jerk_limited'):
+            # the rest-to-rest move over the same residual gap (the baseline's move) is the floor
             assert j_slow.duration >= j_fast.duration - 1e-9
     first = slow.junctions[0]
-    floor = trapezoid_move(ur5e.HOME, steps[0].q[0], limits, DT)[0][-1]
+    floor = rest_to_rest(ur5e.HOME, steps[0].q[0], limits, DT).duration
     assert first.duration >= floor - 1e-9
     assert slow.t[-1] >= fast.t[-1]
 
@@ -123,9 +162,10 @@ def test_core_imports_without_rclpy():
 def test_large_gaps_without_qp_blend_the_transfer_ends_inside_the_limits():
     # Trimmed skills start and end moving; the gaps (0.8 rad from home) are far above the LSPB
     # gap, and QP is off: the transfer must still join both skills without a velocity jump.
-    opts = SequenceOptions(parabolic_blend=True, gmr_tolerance=False, qp_transition=False, time_parameterize=True)
+    opts = SequenceOptions(parabolic_blend=True, gmr_tolerance=False, qp_transition=False, time_parameterize=True,
+                           join='lspb', velocity_scale=0.5, acceleration_scale=0.3)
     r = sequence(skills(moving_ends=True), ur5e.HOME, ur5e.HOME, opts, DT)
-    limits = Limits.ur5e(0.0, 0.0)
+    limits = Limits.ur5e(0.5, 0.3)
     qd, qdd, _ = derivatives(r.t, r.q)
     assert np.all(np.abs(qd) <= limits.velocity * 1.02)
     assert np.all(np.abs(qdd) <= limits.acceleration * 1.02)
@@ -144,3 +184,28 @@ def test_a_blended_plan_outside_the_ur5e_limits_is_refused_not_returned():
     with pytest.raises(SequenceError, match='exceeds the UR5e velocity limit'):
         sequence([fast], taught.q[0], None, opts, DT)
     sequence([taught], taught.q[0], None, opts, DT)  # the same skill at its taught speed is accepted
+
+
+def test_the_study_lspb_join_stays_selectable():
+    steps = skills(True)
+    r = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(join='lspb', velocity_scale=0.5,
+                                                                acceleration_scale=0.3), DT)
+    methods = [j.method for j in r.junctions]
+    assert any('lspb' in m or 'qp_transition' in m for m in methods), methods
+    with pytest.raises(SequenceError, match='join'):
+        sequence(steps, ur5e.HOME, None, SequenceOptions(join='cubic'))
+
+
+def test_retimed_skills_stay_on_their_path_and_are_faster():
+    steps = smooth_skills(False)
+    taught = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT)
+    fast = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True), DT)
+    assert fast.t[-1] < taught.t[-1]
+    limits = Limits.ur5e()
+    qd = np.diff(fast.q, axis=0) / DT
+    assert np.all(np.abs(qd) <= limits.velocity * (1 + 1e-6))
+    assert np.all(np.abs(np.diff(qd, axis=0) / DT) <= limits.acceleration * (1 + 1e-3))
+    # a step with a duration keeps its timing
+    steps[0].keep_timing = True
+    kept = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True), DT)
+    assert fast.t[-1] < kept.t[-1] < taught.t[-1]

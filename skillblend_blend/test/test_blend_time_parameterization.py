@@ -1,9 +1,10 @@
-"""Time parameterisation never exceeds a limit; closed-form trapezoid times; TOPP near the bound."""
+"""Time parameterisation never exceeds a limit: closed-form trapezoid times, UR defaults, retiming on the path."""
 import numpy as np
 import pytest
 
 from skillblend_blend.metrics import derivatives
-from skillblend_blend.time_parameterization import Limits, min_time_1d, topp_retime, trapezoid_move
+from skillblend_blend.retime import retime
+from skillblend_blend.time_parameterization import Limits, min_time_1d, trapezoid_move
 from skillblend_driver import ur5e
 
 DT = 0.002
@@ -38,17 +39,58 @@ def test_trapezoid_never_exceeds_and_is_time_optimal(scale):
     assert T <= t[-1] <= T + DT + 1e-12
 
 
-def test_topp_on_a_curved_path_respects_limits_and_is_near_optimal():
+def curved_path(n=2001):
+    s = np.linspace(0, 1, n)[:, None]
+    x = s - np.sin(2 * np.pi * s) / (2 * np.pi)  # taught: rest to rest
+    return ur5e.HOME + np.hstack([0.8 * x, 0.3 * np.sin(np.pi * x), -0.5 * x ** 2, 0.2 * x, 0 * x, 0.6 * x])
+
+
+def test_retimed_path_is_the_same_path_inside_every_limit():
+    # Before the fix, topp_retime exceeded its acceleration limit by 3-13 % (checked only at grid
+    # points); the retiming is now checked on its samples (v, a and j, finite differences).
     limits = Limits.ur5e()
-    s = np.linspace(0, 1, 200)[:, None]
-    path = ur5e.HOME + np.hstack([0.8 * s, 0.3 * np.sin(np.pi * s), -0.5 * s ** 2, 0.2 * s, 0 * s, 0.6 * s])
-    t, q = topp_retime(path, limits, DT)
-    assert np.allclose(q[0], path[0]) and np.allclose(q[-1], path[-1])
-    assert within(t, q, limits, rel=1e-2)
-    # no faster than the straight-line time-optimal bound over the same end points
-    lower = max(min_time_1d(path[-1, j] - path[0, j], 0, 0, limits.velocity[j], limits.acceleration[j])
+    taught = curved_path()
+    q, _ = retime(taught, DT, limits)
+    assert np.array_equal(q[0], taught[0]) and np.array_equal(q[-1], taught[-1])
+    qd, qdd, qddd = derivatives(np.arange(len(q)) * DT, q)
+    assert np.all(np.abs(qd) <= limits.velocity * (1 + 1e-6))
+    assert np.all(np.abs(qdd) <= limits.acceleration * (1 + 1e-6))
+    assert np.all(np.abs(qddd) <= limits.jerk * (1 + 1e-6))
+    # the same path: every retimed sample within 1e-3 rad of the taught polyline
+    dist = np.array([np.min(np.abs(taught - x).max(axis=1)) for x in q[::5]])
+    assert dist.max() <= 1e-3
+    # faster than taught (4 s), never faster than the straight line's time-optimal bound
+    lower = max(min_time_1d(taught[-1, j] - taught[0, j], 0, 0, limits.velocity[j], limits.acceleration[j])
                 for j in range(6))
-    assert lower <= t[-1] <= 1.5 * lower
+    assert lower <= (len(q) - 1) * DT < 4.0
+    assert np.allclose(np.abs(np.diff(q[-3:], axis=0)).max(), 0.0, atol=limits.jerk.max() * DT ** 3)
+
+
+def test_defaults_are_ur_movej_and_one_source():
+    from skillblend_blend import time_parameterization as tp
+    limits = Limits.ur5e()
+    assert np.allclose(limits.velocity, 1.05) and np.allclose(limits.acceleration, 1.4)
+    assert np.allclose(limits.jerk, tp.DEFAULT_JERK)
+    assert np.all(limits.jerk <= ur5e.JERK_LIMITS)
+    assert np.allclose(Limits.ur5e(0, 0, 0.5).jerk, 0.5 * ur5e.JERK_LIMITS)
+
+
+def test_jerk_limited_move_between_moving_states_meets_both_states_exactly():
+    from skillblend_blend.jerk_limited import boundary_state, move
+    limits = Limits.ur5e()
+    q0, q1 = ur5e.HOME, ur5e.HOME + np.array([0.5, -0.3, 0.2, 0.0, 0.1, -0.8])
+    v0, a0 = np.full(6, 0.2), np.full(6, -0.5)
+    v1, a1 = np.full(6, -0.1), np.full(6, 0.3)
+    mv = move(q0, v0, a0, q1, v1, a1, limits, DT)
+    assert np.array_equal(mv.q[0], q0) and np.array_equal(mv.q[-1], q1)
+    # the samples' own end states are the requested ones, to O(j dt)
+    for at, (v, a) in (('start', (v0, a0)), ('end', (v1, a1))):
+        _, vs, acs = boundary_state(mv.q, DT, at)
+        assert np.allclose(vs, v, atol=limits.jerk.max() * DT ** 2) and np.allclose(acs, a, atol=limits.jerk.max() * DT)
+    qd, qdd, qddd = derivatives(mv.t, mv.q)
+    assert np.all(np.abs(qd) <= limits.velocity * (1 + 1e-6))
+    assert np.all(np.abs(qdd) <= limits.acceleration * (1 + 1e-3))
+    assert np.all(np.abs(qddd) <= limits.jerk * (1 + 1e-3))
 
 
 @pytest.mark.parametrize('value', [-0.1, 1.5, float('nan')])

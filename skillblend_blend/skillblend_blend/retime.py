@@ -1,0 +1,146 @@
+"""Replay a sampled skill along its own path as fast as (v, a, j) allow (toppra, then jerk smoothing).
+
+1. The path is the skill's samples as a cubic spline in their joint-space arc length s (well
+   conditioned where the skill rests, unlike its taught time), so every retimed sample lies on
+   the skill's own path.
+2. TOPP-RA (``toppra``, Pham and Pham 2018) finds the fastest path speed ṡ(s) from rest to rest
+   under the joint velocity and acceleration limits (times a margin), on a grid of knots.
+3. That speed profile, piecewise constant in s̈ (jerk unbounded), is sampled in time and
+   smoothed twice with a moving average ``2 a / j`` long: s̈ becomes continuous with a bounded
+   rate of change, the area under ṡ (the path length) is kept exactly, and the move takes two
+   averaging windows longer. Averaging can lift the speed above TOPP-RA's where that hugs its
+   limit curve (a curved stretch of the path): the check below catches it.
+4. The retimed samples are checked against the limits (finite differences, as everywhere); if
+   they exceed one, the margin of step 2 is lowered and the whole is repeated. The jerk bound
+   of that check is the limit or the skill's own peak jerk at taught timing, whichever is
+   higher: a path's own roughness is the learning's to remove, retiming only must not add to it.
+
+The retimed skill starts and ends at rest at the skill's own end points.
+"""
+import dataclasses
+
+import numpy as np
+import toppra
+import toppra.algorithm
+import toppra.constraint
+from scipy.interpolate import CubicSpline
+
+#: Spacing of the TOPP-RA grid [s of taught time]: 50 knots per taught second.
+GRID_DT = 0.02
+#: First margin on (v, a) handed to TOPP-RA, lowered by MARGIN_STEP until the check passes.
+FIRST_MARGIN = 0.95
+MARGIN_STEP = 0.9
+MAX_TRIES = 12
+
+toppra.setup_logging('WARNING')
+
+
+class RetimeError(ValueError):
+    """No retiming inside the limits was found."""
+
+
+def retime(q, dt, limits, covariance=None):
+    """Fastest replay of the sampled path ``q`` (period ``dt``) inside ``limits``.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n, dof)
+        Skill samples [rad] at taught timing, n >= 4.
+    dt : float
+        Sample period [s] (taught and output).
+    limits : time_parameterization.Limits
+        Velocity, acceleration and jerk limits in use.
+    covariance : ndarray, shape (n, dof, dof), optional
+        GMR Σ(τ) [rad^2]; carried along (the sample nearest in taught time).
+
+    Returns
+    -------
+    q : ndarray, shape (m, dof)
+        Retimed samples [rad], same ends, at rest at both ends.
+    covariance : ndarray, shape (m, dof, dof) or None
+
+    Raises
+    ------
+    RetimeError
+    """
+    q = np.asarray(q, dtype=float)
+    n = len(q)
+    if n < 4:
+        raise RetimeError('a skill needs at least 4 samples to be retimed')
+    step = np.linalg.norm(np.diff(q, axis=0), axis=1)
+    keep = np.concatenate([[True], step > 1e-9])
+    if keep.sum() < 4:
+        raise RetimeError('the skill does not move')
+    arc = np.concatenate([[0.0], np.cumsum(step)])[keep]
+    path = CubicSpline(arc, q[keep], bc_type='natural')
+    grid = np.linspace(0.0, arc[-1], max(int(np.ceil((n - 1) * dt / GRID_DT)), 3) + 1)
+    taught = np.abs(np.diff(q, n=3, axis=0)).max(axis=0) / dt ** 3
+    check = dataclasses.replace(limits, jerk=np.maximum(limits.jerk, taught))
+    margin = FIRST_MARGIN
+    problem = 'not attempted'
+    for _ in range(MAX_TRIES):
+        s = _speed_profile(path, grid, limits, margin, dt)
+        if s is None:
+            problem = 'toppra found no parameterisation'
+        else:
+            out = path(s)
+            out[0], out[-1] = q[0], q[-1]
+            problem = limit_problem(out, dt, check)
+            if problem is None:
+                cov = None
+                if covariance is not None:
+                    idx = np.round(np.interp(s, arc, np.flatnonzero(keep))).astype(int)
+                    cov = np.asarray(covariance)[np.clip(idx, 0, n - 1)]
+                return out, cov
+        margin *= MARGIN_STEP
+    raise RetimeError(f'no retiming inside the limits ({problem})')
+
+
+def _speed_profile(path, grid, limits, margin, dt):
+    """Path positions s(t_k) [rad of arc length] at t_k = k dt, or None if TOPP-RA fails."""
+    vlim = np.stack([-limits.velocity, limits.velocity], axis=1) * margin
+    alim = np.stack([-limits.acceleration, limits.acceleration], axis=1) * margin
+    spline = toppra.SplineInterpolator(path.x, path(path.x))
+    instance = toppra.algorithm.TOPPRA([toppra.constraint.JointVelocityConstraint(vlim),
+                                        toppra.constraint.JointAccelerationConstraint(alim)],
+                                       spline, gridpoints=grid)
+    sd = instance.compute_parameterization(0.0, 0.0)[1]
+    if sd is None or not np.all(np.isfinite(sd)):
+        return None
+    sd = np.maximum(sd, 0.0)
+    ds = np.diff(grid)
+    # constant s̈ per grid interval: its duration and s(t) inside it
+    seg_t = 2.0 * ds / np.maximum(sd[:-1] + sd[1:], 1e-12)
+    t_grid = np.concatenate([[0.0], np.cumsum(seg_t)])
+    t = np.arange(int(np.ceil(t_grid[-1] / dt)) + 1) * dt
+    k = np.clip(np.searchsorted(t_grid, t, side='right') - 1, 0, len(ds) - 1)
+    u = (sd[k + 1] ** 2 - sd[k] ** 2) / (2.0 * ds[k])
+    h = np.minimum(t - t_grid[k], seg_t[k])
+    s = np.clip(grid[k] + sd[k] * h + 0.5 * u * h ** 2, 0.0, grid[-1])
+    s[-1] = grid[-1]
+    # Jerk-limited smoothing of the path speed: two moving averages, each 2 a / j long (a step of
+    # s̈ from +a to -a becomes a ramp at the jerk limit). Each keeps the sum of the speed samples,
+    # i.e. the path length, and the bounds of s̈; it pads the rests at both ends.
+    width = max(int(round(2.0 * float(np.min(limits.acceleration / limits.jerk)) / dt)), 1)
+    speed = np.diff(s)
+    box = np.ones(width) / width
+    speed = np.convolve(np.convolve(speed, box), box)
+    s = np.concatenate([[0.0], np.cumsum(speed)])
+    if not s[-1] > 0:
+        return None
+    return np.clip(s * (grid[-1] / s[-1]), 0.0, grid[-1])  # rounding of the sum only
+
+
+def limit_problem(q, dt, limits, tolerance=1e-6):
+    """Describe the first limit the samples exceed (finite differences at ``dt``), or None."""
+    v = np.diff(q, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    j = np.diff(a, axis=0) / dt
+    for name, x, lim in (('velocity', v, limits.velocity), ('acceleration', a, limits.acceleration),
+                         ('jerk', j, limits.jerk)):
+        ratio = float((np.abs(x) / lim).max()) if len(x) else 0.0
+        if ratio > 1.0 + tolerance:
+            return f'{name} {ratio:.3f} x its limit'
+    if np.any(q < limits.lower) or np.any(q > limits.upper):
+        return 'position limit'
+    return None
