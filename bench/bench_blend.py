@@ -1,16 +1,21 @@
-"""skillblend_blend benchmarks, each against its reference measured in the same run.
+"""skillblend_blend benchmarks, each printed as ratios against a reference measured in the same run.
 
-1. QP transition solve time (home -> Up_B start, 1.26 rad on wrist 3, moving end): our
-   formulation through qpsolvers (Clarabel default, OSQP eps 1e-6 + polish) vs cvxpy on the SAME
-   problem (same matrices), at the service's knot spacing (0.02 s) and at every sample (0.002 s).
-   Targets: >= 5x faster than cvxpy, <= 10 ms.
-2. Service latency of a 6-step sequence (Up_B, Down_B x 3, home -> ... -> home, GMR and DMP):
-   real lfd + blend node processes, skills learned from the real demos; the sequencer core alone
-   is timed too. Target <= 0.5 s.
-3. Time parameterisation: our TOPP forward/backward pass vs toppra (TOPPRA, same path, same
-   limits): duration ratio and wall time.
-4. The reference sequence's peak |qdd| and duration per acceleration_scale, blended vs plain
-   concatenation at the same scale (the default 0.3 meets the issue's 70 % target; 0.5 does not).
+1. Jerk-limited transfers (Ruckig, the default join) against the QP transition with jerk
+   objective on the same boundary states: the large transfers of the object-B task (home ->
+   Up_B, Down_B -> Up_B, Down_B -> home), duration and wall time; Ruckig's jerk stays inside
+   its limit, the QP's does not (it has no jerk constraint), both counted.
+2. Retiming along a path (skillblend_blend.retime: toppra, jerk smoothing, post-check) against
+   toppra alone on the same path and limits: duration ratio and limit violations counted
+   (targets: 0 for ours; toppra alone is jerk-unbounded and is counted for v, a only).
+3. The object-B sequence home -> Up_B (dwell 1, close) -> Down_B -> Up_B (dwell 1, open) ->
+   Down_B -> home, skills learned from the real recordings through the lfd core (trim_idle),
+   DMP-only, GMR-only and mixed, side by side with plain concatenation (jerk-limited
+   rest-to-rest moves under the same v, a, j), at default options, 50 Hz finite differences.
+   Targets: peak |q̈| <= 1.8 rad/s^2, RMS ||jerk|| <= 3.2 rad/s^3, duration <= plain; with
+   retime_skills >= 25 % shorter than taught timing. Each skill's own figures are printed too
+   (the skills' smoothness is the learning's).
+4. Service latency of the same sequence through real lfd and blend node processes (one run
+   of each node, servers waited for before the first call). Target: median <= 0.5 s.
 Usage: tools/env.sh python bench/bench_blend.py
 """
 import os
@@ -27,116 +32,192 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / 'test'))
 import ros_testing  # noqa: E402  (environment defaults and NodeProcess)
 
-from skillblend_blend.qp_transition import constraint_violation, first_problem, solve_transition  # noqa: E402
-from skillblend_blend.time_parameterization import Limits, min_transition_time, topp_retime  # noqa: E402
+from skillblend_blend import jerk_limited, qp_transition, retime  # noqa: E402
+from skillblend_blend.metrics import SMOOTHNESS_RATE, compute_metrics  # noqa: E402
+from skillblend_blend.sequencer import SequenceOptions, SkillTrajectory, sequence  # noqa: E402
+from skillblend_blend.time_parameterization import Limits  # noqa: E402
 from skillblend_driver import ur5e  # noqa: E402
 
 warnings.filterwarnings('ignore')
 DT = 0.002
-UP_B_START = np.array([0.30, -1.67, 1.56, -1.43, -1.60, -2.83])
+TASK = [('Up_B', 1.0, 'close'), ('Down_B', 0.0, ''), ('Up_B', 1.0, 'open'), ('Down_B', 0.0, '')]
+PLANS = {'dmp': ('dmp',) * 4, 'gmr': ('gmr',) * 4, 'mixed': ('dmp', 'gmr', 'gmr', 'dmp')}
+TARGET_PEAK, TARGET_RMS_JERK, TARGET_RETIME = 1.8, 3.2, 0.75
 
 
-def best_of(fn, n=5):
-    times = []
-    out = None
+def best_of(fn, n=3):
+    times, out = [], None
     for _ in range(n):
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
-    return min(times), float(np.median(times)), out
+    return min(times), out
 
 
-def compare_solvers(problem, h):
-    """Time qpsolvers (Clarabel, OSQP) and cvxpy on one problem; print the ratios."""
-    import cvxpy as cp
-    import qpsolvers
-
-    P, c, G, hv, A, b, lb, ub = problem
-    nvar = P.shape[0]
-    results = {}
-    for solver, kw in (('clarabel', {}), ('osqp', dict(eps_abs=1e-6, eps_rel=1e-6, polishing=True,
-                                                          max_iter=200000))):
-        if solver == 'osqp' and h < 0.01:
-            continue  # seconds per solve at 0.002 s (see the issue); not repeated here
-        results[solver] = best_of(lambda s=solver, k=kw: qpsolvers.solve_qp(P, c, G, hv, A, b, lb, ub, solver=s,
-                                                                             verbose=False, **k), 3)
-    # cvxpy as a user would call it for each new transition: build the problem and solve (its
-    # default solver, and Clarabel as ours), so canonicalisation is part of its cost.
-    names = {}
-    for label, kw in (('cvxpy', {}), ('cvxpy+clar', {'solver': 'CLARABEL'})):
-        def run_cvxpy(kw=kw, label=label):
-            xv = cp.Variable(nvar)
-            box = [] if lb is None else [xv >= lb, xv <= ub]
-            prob = cp.Problem(cp.Minimize(0.5 * cp.quad_form(xv, cp.psd_wrap(P)) + c @ xv),
-                              [G @ xv <= hv, A @ xv == b] + box)
-            prob.solve(**kw)
-            names[label] = prob.solver_stats.solver_name
-            return xv.value
-        results[label] = best_of(run_cvxpy, 3)
-    print(f'knots every {h * 1e3:.0f} ms: {nvar} variables, {G.shape[0]} inequalities '
-          f'(cvxpy default solver: {names["cvxpy"]})')
-    ref, ref_clar = results['cvxpy'][0], results['cvxpy+clar'][0]
-    for name, (best, med, x) in results.items():
-        obj = 0.5 * x @ (P @ x) if x is not None else float('nan')
-        print(f'  {name:10s} best {best * 1e3:8.1f} ms  median {med * 1e3:8.1f} ms  objective {obj:.6e}  '
-              f'cvxpy/this {ref / best:6.1f}x  cvxpy+clarabel/this {ref_clar / best:5.1f}x')
+def m50(t, q):
+    return compute_metrics(t, q, rate=SMOOTHNESS_RATE)
 
 
-def bench_qp():
-    print('\n--- 1. QP transition: qpsolvers vs cvxpy, same problem')
+def violations(q, dt, limits, jerk=True):
+    """Samples beyond v, a (and j) limits, finite differences at dt (relative slack 1e-6)."""
+    v = np.diff(q, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    n = int((np.abs(v) > limits.velocity * (1 + 1e-6)).sum() + (np.abs(a) > limits.acceleration * (1 + 1e-6)).sum())
+    if jerk:
+        n += int((np.abs(np.diff(a, axis=0) / dt) > limits.jerk * (1 + 1e-6)).sum())
+    return n
+
+
+def learn_skills():
+    """Up_B and Down_B by DMP and GMR from the real recordings, through the lfd core (trim_idle)."""
+    from skillblend_lfd.bag_io import Demo
+    from skillblend_lfd.importer import load_recording
+    from skillblend_lfd.learn import LearnOptions, learn
+
+    skills = {}
+    for name in ('Up_B', 'Down_B'):
+        demos = []
+        for folder in sorted((ros_testing.SHARED_DEMOS / name).iterdir()):
+            if folder.is_dir():
+                t, q, pos, quat, _, _ = load_recording(folder)
+                demos.append(Demo(t, q, tuple(ur5e.JOINT_NAMES), t, pos, quat, skill=name, demo_id=folder.name,
+                                  path=str(folder)))
+        for method in ('dmp', 'gmr'):
+            g = learn(demos, LearnOptions(method=method, trim_idle=True)).model.generate(dt=DT)
+            skills[name, method] = SkillTrajectory(g.t, g.q, g.cov, name, method)
+    return skills
+
+
+def task_steps(skills, methods):
+    steps = []
+    for (name, dwell, gripper), method in zip(TASK, methods):
+        s = skills[name, method]
+        steps.append(SkillTrajectory(s.t, s.q, s.covariance, name, method, dwell, gripper))
+    return steps
+
+
+def bench_transfers(skills):
+    print('\n--- 1. Jerk-limited transfers: Ruckig vs the QP transition (jerk objective), same boundary states')
     limits = Limits.ur5e()
-    q0, v0, q1 = ur5e.HOME, np.zeros(6), UP_B_START
-    v1 = np.array([0.05, -0.02, 0.0, 0.03, 0.0, -0.04])
-    T = min_transition_time(q0, v0, q1, v1, limits)
-    # the first QP solve_transition makes, with its knots at most 20 ms apart, and at every sample
-    for h in (0.02, DT):
-        compare_solvers(first_problem(q0, v0, q1, v1, limits, DT, knot_dt=h), h)
-    # the full call as the service makes it (knots, spline, checks)
-    best, med, tr = best_of(lambda: solve_transition(q0, v0, q1, v1, limits, DT), 5)
-    print(f'solve_transition (service settings): best {best * 1e3:.1f} ms, median {med * 1e3:.1f} ms, '
-          f'{len(tr.q)} samples, {tr.t[-1]:.3f} s (bound {T:.3f} s), check: '
-          f'{constraint_violation(tr.q, q0, v0, q1, v1, DT, limits) or "all constraints met"}')
+    ends = {k: (jerk_limited.boundary_state(s.q, DT, 'start'), jerk_limited.boundary_state(s.q, DT, 'end'))
+            for k, s in skills.items()}
+    rest = (ur5e.HOME, np.zeros(6), np.zeros(6))
+    cases = [('home -> Up_B (gmr)', rest, ends['Up_B', 'gmr'][0]),
+             ('Down_B (dmp) -> Up_B (dmp)', ends['Down_B', 'dmp'][1], ends['Up_B', 'dmp'][0]),
+             ('Down_B (gmr) -> Up_B (gmr)', ends['Down_B', 'gmr'][1], ends['Up_B', 'gmr'][0]),
+             ('Down_B (gmr) -> home', ends['Down_B', 'gmr'][1], rest)]
+    print(f'{"transfer":28s} {"T ruckig":>8s} {"T qp":>7s} {"qp/ruck":>7s} {"ms ruck":>8s} {"ms qp":>8s} '
+          f'{"qp/ruck":>8s} {"viol ruck":>9s} {"viol qp":>8s}')
+    for label, a, b in cases:
+        wr, mv = best_of(lambda a=a, b=b: jerk_limited.move(*a, *b, limits, DT))
+        try:
+            wq, tr = best_of(lambda a=a, b=b: qp_transition.solve_transition(a[0], a[1], b[0], b[1], limits, DT,
+                                                                             objective='jerk'), 1)
+            tq, vq = tr.t[-1], violations(tr.q, DT, limits)
+        except qp_transition.TransitionError as exc:
+            wq, tq, vq = float('nan'), float('nan'), f'({exc})'[:20]
+        print(f'{label:28s} {mv.duration:8.3f} {tq:7.3f} {tq / mv.duration:7.3f} {wr * 1e3:8.2f} {wq * 1e3:8.1f} '
+              f'{wq / wr:8.0f} {violations(mv.q, DT, limits):9d} {vq!s:>8s}')
+    print('(the QP bounds v and a only: shorter where it may jerk, its violations are jerk samples)')
 
 
-def bench_topp():
-    import toppra as ta
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
+def bench_retime(skills):
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
 
-    print('\n--- 3. Time parameterisation: ours vs toppra, same path and limits')
-    ta.setup_logging('WARNING')
+    print('\n--- 2. Retiming along the same path: retime (toppra + jerk smoothing) vs toppra alone')
+    toppra.setup_logging('WARNING')
     limits = Limits.ur5e()
-    s = np.linspace(0, 1, 100)[:, None]
-    path = ur5e.HOME + np.hstack([0.8 * s, 0.3 * np.sin(np.pi * s), -0.5 * s ** 2, 0.2 * s,
-                                  0.1 * np.sin(2 * np.pi * s), 1.26 * s])
-    best, _, (t, q) = best_of(lambda: topp_retime(path, limits, DT, margin=0.0), 3)
-    ss = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
-    spline = ta.SplineInterpolator(ss, path, bc_type='natural')
-    vlim = np.stack([-limits.velocity, limits.velocity], axis=1)
-    alim = np.stack([-limits.acceleration, limits.acceleration], axis=1)
+    s = np.linspace(0, 1, 2001)[:, None]
+    x = s - np.sin(2 * np.pi * s) / (2 * np.pi)
+    paths = {'curved path (4 s taught)': ur5e.HOME + np.hstack([0.8 * x, 0.3 * np.sin(np.pi * x), -0.5 * x ** 2,
+                                                                 0.2 * x, 0 * x, 0.6 * x])}
+    paths.update({f'{k[0]} {k[1]} (real)': sk.q for k, sk in skills.items()})
+    print(f'{"path":26s} {"taught":>7s} {"retime":>7s} {"toppra":>7s} {"ret/toppra":>10s} {"ret/taught":>10s} '
+          f'{"viol ret":>8s} {"viol toppra (v,a)":>17s}')
+    for label, q in paths.items():
+        taught = (len(q) - 1) * DT
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+        keep = np.concatenate([[True], np.diff(arc) > 1e-9])
+        spline = toppra.SplineInterpolator(arc[keep], q[keep])
+        grid = np.linspace(0, arc[-1], max(int(np.ceil(taught / retime.GRID_DT)), 3) + 1)
+        inst = toppra.algorithm.TOPPRA(
+            [toppra.constraint.JointVelocityConstraint(np.stack([-limits.velocity, limits.velocity], 1)),
+             toppra.constraint.JointAccelerationConstraint(np.stack([-limits.acceleration, limits.acceleration], 1))],
+            spline, gridpoints=grid, parametrizer='ParametrizeConstAccel')
+        traj = inst.compute_trajectory(0, 0)
+        tt = np.arange(0, traj.duration, DT)
+        vt = violations(traj(tt), DT, limits, jerk=False) if traj is not None else -1
+        try:
+            qr, _ = retime.retime(q, DT, limits)
+            tr = (len(qr) - 1) * DT
+            print(f'{label:26s} {taught:7.3f} {tr:7.3f} {traj.duration:7.3f} {tr / traj.duration:10.3f} '
+                  f'{tr / taught:10.3f} {violations(qr, DT, limits):8d} {vt:17d}')
+        except retime.RetimeError as exc:
+            print(f'{label:26s} {taught:7.3f} {"-":>7s} {traj.duration:7.3f}  not retimed: {exc}; toppra '
+                  f'violations {vt}')
 
-    def run_toppra():
-        inst = algo.TOPPRA([constraint.JointVelocityConstraint(vlim), constraint.JointAccelerationConstraint(alim)],
-                           spline, gridpoints=ss, parametrizer='ParametrizeConstAccel')
-        return inst.compute_trajectory()
 
-    tbest, _, traj = best_of(run_toppra, 3)
-    print(f'ours:   duration {t[-1]:.4f} s in {best * 1e3:.1f} ms ({len(path)} grid points)')
-    print(f'toppra: duration {traj.duration:.4f} s in {tbest * 1e3:.1f} ms')
-    print(f'duration ours/toppra {t[-1] / traj.duration:.4f}; wall time toppra/ours {tbest / best:.2f}x')
+def bench_sequence(skills):
+    print('\n--- 3. Object-B sequence, default options (jerk-limited joins), 50 Hz finite differences')
+    limits = Limits.ur5e()
+    print(f'limits: v {limits.velocity[0]:.2f} rad/s, a {limits.acceleration[0]:.2f} rad/s^2, '
+          f'j {limits.jerk[0]:.2f} rad/s^3')
+    print('skills on their own, taught timing:')
+    for (name, method), s in skills.items():
+        m = m50(s.t, s.q)
+        print(f'  {name:7s} {method:4s} T {m.duration:5.2f} s  peak |qdd| {m.peak_acceleration.max():5.2f}  '
+              f'RMS jerk {m.rms_jerk:6.2f}')
+    print(f'{"plan":6s} {"":9s} {"T [s]":>7s} {"peak|qdd|":>9s} {"RMS jerk":>8s} {"max dv":>7s} {"T/plain":>7s} '
+          f'{"core s":>6s}  targets')
+    for plan, methods in PLANS.items():
+        steps = task_steps(skills, methods)
+        wall, r = best_of(lambda steps=steps: sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT))
+        b, p = m50(r.t, r.q), m50(r.plain_t, r.plain_q)
+        rows = [('blended', b), ('plain', p)]
+        try:
+            rt = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True), DT)
+            rows.append(('retimed', m50(rt.t, rt.q)))
+        except ValueError as exc:
+            print(f'{plan:6s} retimed: {exc}')
+        for label, m in rows:
+            ok = ''
+            if label != 'plain':
+                ok = ', '.join([f'peak {"ok" if m.peak_acceleration.max() <= TARGET_PEAK else "MISSED"}',
+                                f'jerk {"ok" if m.rms_jerk <= TARGET_RMS_JERK else "MISSED"}',
+                                f'T {"ok" if m.duration <= p.duration else "MISSED"}'])
+            if label == 'retimed':
+                ok += f', vs taught {m.duration / b.duration:.3f} ({"ok" if m.duration <= TARGET_RETIME * b.duration else "MISSED"})'
+            print(f'{plan:6s} {label:9s} {m.duration:7.2f} {m.peak_acceleration.max():9.2f} {m.rms_jerk:8.2f} '
+                  f'{m.max_velocity_jump:7.3f} {m.duration / p.duration:7.3f} {wall if label == "blended" else 0:6.3f}  '
+                  f'{ok}')
+        # where the roughness is: RMS jerk of the skill pieces vs the joins, in the blended plan
+        marks = np.zeros(len(r.t), bool)
+        for j, t0 in zip(r.junctions, r.junction_times):
+            i0 = int(round(t0 / DT))
+            marks[i0:i0 + int(round(j.duration / DT)) + 1] = True
+        jt = np.diff(r.q[::10], n=3, axis=0) / 0.02 ** 3
+        in_join = marks[::10][1:-2]
+        rms = (lambda x: float(np.sqrt(np.mean(np.sum(x ** 2, axis=1)))) if len(x) else 0.0)
+        print(f'{plan:6s} RMS jerk in the joins {rms(jt[in_join]):.2f}, in the skills and holds {rms(jt[~in_join]):.2f} '
+              f'rad/s^3 ({in_join.mean():.0%} of the time in joins)')
+    print('jerk_scale sweep (dmp plan): ', end='')
+    for js in (0.03, 0.06, 0.12):
+        r = sequence(task_steps(skills, PLANS['dmp']), ur5e.HOME, ur5e.HOME, SequenceOptions(jerk_scale=js), DT)
+        m = m50(r.t, r.q)
+        print(f'j {js * ur5e.JERK_LIMITS[0]:.1f}: T {m.duration:.2f} s RMS jerk {m.rms_jerk:.2f}; ', end='')
+    print()
 
 
 def bench_service():
-    print('\n--- 2. Service latency, 6-step sequence (real lfd + blend processes)')
+    print('\n--- 4. Service latency, object-B sequence (real lfd + blend processes)')
     import rclpy
 
     from skillblend_msgs.msg import BlendOptions, SkillStep
     from skillblend_msgs.srv import LearnSkill, SequenceSkills
 
     demos = ros_testing.SHARED_DEMOS
-    if not (demos / 'Up_B').is_dir():
-        print(f'real demos not found at {demos}: skipped')
-        return
     tmp = pathlib.Path(tempfile.mkdtemp(prefix='bench_blend_'))
     exe = ROOT / 'install' / 'skillblend_lfd' / 'lib' / 'skillblend_lfd' / 'skillblend-import'
     for skill in ('Up_B', 'Down_B'):
@@ -147,11 +228,12 @@ def bench_service():
     rclpy.init()
     node = rclpy.create_node(f'bench_blend_{os.getpid()}')
     try:
-        def call(client, req, timeout=180):
-            if not client.wait_for_service(timeout_sec=30):
-                raise RuntimeError(f'{client.srv_name} not available')
+        def call(client, req, timeout=300):
+            ros_testing.wait_for_service(node, client, timeout=120)
             fut = client.call_async(req)
             rclpy.spin_until_future_complete(node, fut, timeout_sec=timeout)
+            if fut.result() is None:
+                raise RuntimeError(f'{client.srv_name} did not answer within {timeout} s')
             return fut.result()
 
         learn = node.create_client(LearnSkill, '/lfd/learn_skill')
@@ -160,91 +242,38 @@ def bench_service():
             for method in ('dmp', 'gmr'):
                 r = call(learn, LearnSkill.Request(skill=skill, method=method, demos=[skill], trim_idle=True))
                 assert r.success, r.message
-        # The full method (all-false BlendOptions would be the plain concatenation).
-        FULL = BlendOptions(parabolic_blend=True, gmr_tolerance=True, qp_transition=True, time_parameterize=True)
-        def latency(method, label):
-            steps = [SkillStep(skill=s, method=method) for s in ['Up_B', 'Down_B'] * 3]
+        full = BlendOptions(parabolic_blend=True, gmr_tolerance=True, qp_transition=True, time_parameterize=True)
+        for plan, methods in PLANS.items():
+            steps = [SkillStep(skill=s, method=m, dwell=d, gripper=g) for (s, d, g), m in zip(TASK, methods)]
             req = SequenceSkills.Request(steps=steps, start_configuration=ur5e.HOME.tolist(),
-                                         end_configuration=ur5e.HOME.tolist(), options=FULL)
+                                         end_configuration=ur5e.HOME.tolist(), options=full)
             times = []
             for _ in range(5):
                 t0 = time.perf_counter()
                 res = call(seq, req)
                 times.append(time.perf_counter() - t0)
                 assert res.success, res.message
-            print(f'{method} [{label}]: 6 steps, plan {res.metrics.n_points} samples ({res.metrics.duration:.2f} s), '
-                  f'message {len(res.trajectory.points)} points: latency best {min(times):.3f} s, median '
-                  f'{np.median(times):.3f} s (target 0.5 s: {"met" if np.median(times) <= 0.5 else "NOT met"})')
-            return float(np.median(times))
-
-        default = {m: latency(m, 'default trajectory_dt 0.01 s') for m in ('gmr', 'dmp')}
-        # Reference, same run: the plan returned at every 2 ms sample (trajectory_dt 0).
-        blend.stop()
-        print_split(blend)
-        blend = ros_testing.NodeProcess('skillblend_blend', 'blend', {'trajectory_dt': 0.0}, log_dir=tmp)
-        full = latency('gmr', 'reference: trajectory_dt 0, every 2 ms sample')
-        print(f'gmr latency ratio default / every-sample reference: {default["gmr"] / full:.2f}')
-        # the core alone on the same skills, for the split between generation/transport and sequencing
-        from skillblend_blend.sequencer import SequenceOptions, sequence
-        from skillblend_msgs.srv import GenerateSkill
-        gen = node.create_client(GenerateSkill, '/lfd/generate_skill')
-        t0 = time.perf_counter()
-        skills = [as_skill(call(gen, GenerateSkill.Request(skill=s, method='gmr', dt=DT)), s, 'gmr')
-                  for s in ['Up_B', 'Down_B'] * 3]
-        t_gen = time.perf_counter() - t0
-        best, med, _ = best_of(lambda: sequence(skills, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT), 5)
-        print(f'gmr: 6 generate calls from this process {t_gen:.3f} s; sequencer core best {best:.3f} s, '
-              f'median {med:.3f} s')
-        sweep_scales(lambda s, m: call(gen, GenerateSkill.Request(skill=s, method=m, dt=DT)))
+            med = float(np.median(times))
+            print(f'{plan:6s}: plan {res.metrics.duration:.2f} s, {len(res.trajectory.points)} points; latency best '
+                  f'{min(times):.3f} s, median {med:.3f} s, median/target 0.5 s {med / 0.5:.2f} '
+                  f'({"met" if med <= 0.5 else "NOT met"})')
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
         print(f'lfd exit {lfd.stop()}, blend exit {blend.stop()}')
-        print_split(blend)
-
-
-def as_skill(response, name, method):
-    """A GenerateSkill response as the sequencer's SkillTrajectory (covariance for GMR)."""
-    from skillblend_blend.sequencer import SkillTrajectory
-    from skillblend_driver.conversions import joint_trajectory_to_arrays
-
-    t, q, _, _ = joint_trajectory_to_arrays(response.trajectory)
-    cov = np.asarray(response.covariance).reshape(len(q), 6, 6) if len(response.covariance) else None
-    return SkillTrajectory(t, q, cov, name, method)
-
-
-def sweep_scales(generate):
-    """Reference sequence (home, Up_B, Down_B, Up_B, Down_B, home) per acceleration_scale.
-
-    Reference: the plain concatenation at the same scale (same run, same skills). Time-optimal
-    transfers put the blended peak at the acceleration limit in use, so the peak ratio follows
-    the scale; the issue's targets are ratio <= 0.3 and duration no longer.
-    """
-    from skillblend_blend.metrics import compute_metrics
-    from skillblend_blend.sequencer import SequenceOptions, sequence
-
-    print('\n--- 4. Peak |qdd| and duration vs acceleration_scale (reference: plain concatenation, same scale)')
-    skills = {(s, m): as_skill(generate(s, m), s, m) for s in ('Up_B', 'Down_B') for m in ('dmp', 'gmr')}
-    print(f'{"scale":>6s} {"plan":5s} {"peak blended":>12s} {"peak plain":>10s} {"ratio":>6s} '
-          f'{"T blended":>9s} {"T plain":>8s} {"dT":>7s}')
-    for scale in (0.2, 0.3, 0.4, 0.5, 0.7):
-        for m in ('dmp', 'gmr'):
-            steps = [skills[s, m] for s in ('Up_B', 'Down_B', 'Up_B', 'Down_B')]
-            r = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(acceleration_scale=scale), DT)
-            b, p = compute_metrics(r.t, r.q), compute_metrics(r.plain_t, r.plain_q)
-            pb, pp = max(b.peak_acceleration), max(p.peak_acceleration)
-            print(f'{scale:6.2f} {m:5s} {pb:12.2f} {pp:10.2f} {pb / pp:6.3f} {b.duration:9.3f} {p.duration:8.3f} '
-                  f'{b.duration - p.duration:+7.3f}')
-
-
-def print_split(blend):
-    """The blend node's own split of each request (generation, sequencing, response message)."""
-    for line in blend.output().splitlines():
-        if 'generate call' in line:
-            print('  blend node:', line.split(']: ')[-1])
+        for line in blend.output().splitlines():
+            if 'generate call' in line:
+                print('  blend node:', line.split(']: ')[-1])
+                break
 
 
 if __name__ == '__main__':
-    bench_qp()
-    bench_topp()
+    if not (ros_testing.SHARED_DEMOS / 'Up_B').is_dir():
+        sys.exit(f'real demos not found at {ros_testing.SHARED_DEMOS}')
+    t0 = time.perf_counter()
+    learned = learn_skills()
+    print(f'learned Up_B and Down_B by DMP and GMR through the lfd core in {time.perf_counter() - t0:.1f} s')
+    bench_transfers(learned)
+    bench_retime(learned)
+    bench_sequence(learned)
     bench_service()

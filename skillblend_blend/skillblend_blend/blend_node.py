@@ -13,9 +13,14 @@ from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from skillblend_blend.metrics import compute_metrics
+from skillblend_blend.joins import DEFAULT_PATH_TOLERANCE
+from skillblend_blend.metrics import SMOOTHNESS_RATE, compute_metrics
 from skillblend_blend.sequencer import SequenceError, SequenceOptions, SkillTrajectory, sequence
-from skillblend_blend.time_parameterization import DEFAULT_ACCELERATION_SCALE, DEFAULT_VELOCITY_SCALE
+from skillblend_blend.time_parameterization import (
+    DEFAULT_ACCELERATION_SCALE,
+    DEFAULT_JERK_SCALE,
+    DEFAULT_VELOCITY_SCALE,
+)
 from skillblend_driver.conversions import arrays_to_joint_trajectory, joint_trajectory_to_arrays
 from skillblend_driver.node_main import spin_node
 from skillblend_msgs.action import ExecuteTrajectory
@@ -48,15 +53,21 @@ class BlendNode(Node):
                                       'fraction of the UR5e velocity limits [1]'),
             'acceleration_scale': declare('defaults.acceleration_scale', DEFAULT_ACCELERATION_SCALE,
                                           'fraction of the UR5e acceleration limits [1]'),
+            'jerk_scale': declare('defaults.jerk_scale', DEFAULT_JERK_SCALE, 'fraction of the UR5e jerk limits [1]'),
         }
         self.extra = {
+            'join': declare('join', 'jerk_limited', "junction method: 'jerk_limited' (C2, Ruckig) or 'lspb' "
+                                                   "(the reference study's LSPB + QP, C1)"),
+            'path_tolerance': declare('path_tolerance', DEFAULT_PATH_TOLERANCE,
+                                      'how far a join may leave the samples it replaces [rad]'),
             'lspb_max_gap': declare('lspb.max_gap', 0.15, 'largest joint gap an LSPB bridges, else QP [rad]'),
             'gmr_window': declare('gmr.window', 150, 'samples a GMR skill may bend at a junction [1]'),
-            'gmr_confidence': declare('gmr.confidence', 0.95, 'Mahalanobis tube probability (chi-square, 6 dof)'),
+            'gmr_confidence': declare('gmr.confidence', 0.95, 'probability of the GMR band a bent sample stays in '
+                                                            '(chi-square, 1 dof: along the move) [1]'),
             'qp_solver': declare('qp.solver', 'clarabel', "qpsolvers solver: 'clarabel' or 'osqp'"),
             'qp_knot_dt': declare('qp.knot_dt', 0.02, 'QP knot spacing, a multiple of dt [s]'),
         }
-        self.timeout_service = declare('timeouts.service_wait', 2.0, 'wait for a server to appear [s]')
+        self.timeout_service = declare('timeouts.service_wait', 10.0, 'wait for a server to appear [s]')
         self.timeout_generate = declare('timeouts.generate', 20.0, 'one /lfd/generate_skill call [s]')
         self.timeout_execute = declare('timeouts.execute', 600.0, 'one execute_trajectory goal [s]')
         self.timeout_gripper = declare('timeouts.gripper', 10.0, 'one set_gripper call [s]')
@@ -96,7 +107,7 @@ class BlendNode(Node):
                 cache[key] = self._generate_step(i, step)
             g = cache[key]
             skills.append(SkillTrajectory(g.t, g.q, g.covariance, step.skill, step.method, float(step.dwell),
-                                          step.gripper))
+                                          step.gripper, keep_timing=step.duration > 0))
         end = np.asarray(request.end_configuration, dtype=float) if len(request.end_configuration) else None
         clock.append(time.perf_counter())
         result = sequence(skills, start, end, options, self.dt)
@@ -118,10 +129,12 @@ class BlendNode(Node):
     def _options(self, msg):
         vs = msg.velocity_scale or self.defaults['velocity_scale']
         acs = msg.acceleration_scale or self.defaults['acceleration_scale']
+        js = msg.jerk_scale or self.defaults['jerk_scale']
         return SequenceOptions(
             parabolic_blend=msg.parabolic_blend, blend_window=msg.blend_window or self.defaults['blend_window'],
             gmr_tolerance=msg.gmr_tolerance, qp_transition=msg.qp_transition,
-            time_parameterize=msg.time_parameterize, velocity_scale=vs, acceleration_scale=acs,
+            time_parameterize=msg.time_parameterize, velocity_scale=vs, acceleration_scale=acs, jerk_scale=js,
+            retime_skills=msg.retime_skills, join=self.extra['join'], path_tolerance=self.extra['path_tolerance'],
             lspb_max_gap=self.extra['lspb_max_gap'], gmr_window=self.extra['gmr_window'],
             gmr_confidence=self.extra['gmr_confidence'], qp_solver=self.extra['qp_solver'],
             qp_knot_dt=self.extra['qp_knot_dt'])
@@ -227,8 +240,8 @@ class BlendNode(Node):
 
 
 def metrics_message(t, q):
-    """TrajectoryMetrics message from :func:`skillblend_blend.metrics.compute_metrics`."""
-    m = compute_metrics(t, q).to_dict()
+    """TrajectoryMetrics message from :func:`skillblend_blend.metrics.compute_metrics` at 50 Hz."""
+    m = compute_metrics(t, q, rate=SMOOTHNESS_RATE).to_dict()
     return TrajectoryMetrics(**m)
 
 

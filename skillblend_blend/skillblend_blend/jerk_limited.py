@@ -15,7 +15,8 @@ order of the move's own jerk times ``dt``, i.e. the join is C2 as the samples se
 
 A boundary state beyond the limits in use (a skill faster than the planning limits) is
 reachable only if the limits cover it, so those joints' limits are raised to the boundary
-value for that move (never above what the skill itself already does).
+value for that move (with the velocity it reaches before its acceleration can be brought to 0,
+|v| + a^2 / (2 j)): never above what the skill itself already does.
 """
 import dataclasses
 
@@ -120,7 +121,10 @@ def plan(q0, v0, a0, q1, v1, a1, limits, dt, min_duration=0.0):
     inp.target_position, inp.target_velocity, inp.target_acceleration = q1, v1, a1
     # Margins: Ruckig's own input check is strict, and a boundary exactly on a raised limit
     # must still be inside it.
-    inp.max_velocity = np.maximum(limits.velocity, np.maximum(np.abs(v0), np.abs(v1)) * (1 + 1e-9) + 1e-12)
+    # a boundary accelerating toward a velocity beyond the limit gets there whatever the move:
+    # |v| + a^2 / (2 j) is covered too
+    reach = np.maximum(np.abs(v0) + a0 ** 2 / (2 * limits.jerk), np.abs(v1) + a1 ** 2 / (2 * limits.jerk))
+    inp.max_velocity = np.maximum(limits.velocity, reach * (1 + 1e-6) + 1e-9)
     inp.max_acceleration = np.maximum(limits.acceleration,
                                       np.maximum(np.abs(a0), np.abs(a1)) * (1 + 1e-9) + 1e-12)
     inp.max_jerk = limits.jerk

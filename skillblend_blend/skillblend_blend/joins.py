@@ -34,6 +34,8 @@ from skillblend_blend.time_parameterization import trapezoid_move
 DEFAULT_PATH_TOLERANCE = 2e-3
 #: Windows tried per moving side, in multiples of blend_window (0 = the whole skill kept).
 WINDOW_MULTIPLES = (0, 1, 2, 4, 8, 16, 32)
+#: Largest part of a skill a jerk-limited join may replace at one end [1].
+MAX_WINDOW_FRACTION = 0.2
 #: How far (x blend_window) the study's LSPB stop or start blend at a moving skill end may grow.
 REST_BLEND_WINDOW_FACTOR = 32
 
@@ -155,8 +157,9 @@ def _close_jerk_limited(out, nxt, before, after, index, gap, residual, prefix, d
                             '; '.join(detail))
         return np.vstack([out, mv.q[1:-1]]), nxt, junction, len(out)
     # windows stay inside the skill on each side (never into a rest piece or an earlier bridge)
-    wa_max = 0 if before.rest else max((min(before.n_piece, len(out)) - 3) // 2, 0)
-    wb_max = 0 if after.rest else max((len(nxt) - 3) // 2, 0)
+    # and replace at most MAX_WINDOW_FRACTION of it: the skill stays the skill
+    wa_max = 0 if before.rest else max(int(min(before.n_piece, len(out)) * MAX_WINDOW_FRACTION) - 2, 0)
+    wb_max = 0 if after.rest else max(int(len(nxt) * MAX_WINDOW_FRACTION) - 2, 0)
     best = None
     for m in WINDOW_MULTIPLES:
         wa, wb = min(m * opts.blend_window, wa_max), min(m * opts.blend_window, wb_max)

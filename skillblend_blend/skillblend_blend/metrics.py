@@ -20,6 +20,10 @@ import dataclasses
 
 import numpy as np
 
+#: Rate at which smoothness is measured [Hz]: positions taken every 20 ms (linear interpolation
+#: between samples when the times do not fall on that grid), then differenced as above.
+SMOOTHNESS_RATE = 50.0
+
 #: Field names as in skillblend_msgs/msg/TrajectoryMetrics.
 FIELDS = ('duration', 'peak_velocity', 'peak_acceleration', 'peak_jerk', 'rms_acceleration',
           'rms_jerk', 'max_velocity_jump', 'n_points')
@@ -99,7 +103,7 @@ def _differences(t, q):
     return qd, qdd, qddd
 
 
-def compute_metrics(t, q):
+def compute_metrics(t, q, rate=None):
     """Metrics of the trajectory ``q(t)``.
 
     Parameters
@@ -108,6 +112,9 @@ def compute_metrics(t, q):
         Strictly increasing sample times [s].
     q : array_like, shape (n, dof)
         Joint positions [rad].
+    rate : float, optional
+        Measure on positions resampled at this rate [Hz] (e.g. SMOOTHNESS_RATE), the last
+        sample kept; None = on the samples as given.
 
     Returns
     -------
@@ -119,6 +126,8 @@ def compute_metrics(t, q):
         On mismatched shapes, non-finite values or non-increasing times.
     """
     t, q = _validated(t, q)
+    if rate is not None and len(t) > 1:
+        t, q = resample(t, q, rate)
     dof = q.shape[1]
     qd, qdd, qddd = _differences(t, q)
 
@@ -139,6 +148,21 @@ def compute_metrics(t, q):
         max_velocity_jump=float(jumps.max()) if len(jumps) else 0.0,
         n_points=int(len(t)),
     )
+
+
+def resample(t, q, rate):
+    """Positions every 1 / ``rate`` [s] from t[0] (linear interpolation), plus the last sample.
+
+    Returns
+    -------
+    t : ndarray, shape (m,)
+    q : ndarray, shape (m, dof)
+    """
+    t, q = _validated(t, q)
+    grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate + 1e-9)) + 1) / rate
+    if t[-1] - grid[-1] > 1e-9:
+        grid = np.append(grid, t[-1])
+    return grid, np.column_stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])])
 
 
 def _validated(t, q):

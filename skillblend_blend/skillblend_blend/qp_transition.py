@@ -279,15 +279,6 @@ def _knots(m, ratio, min_steps, dt):
     return n_steps, m * dt / n_steps
 
 
-def first_problem(q0, v0, q1, v1, limits, dt, knot_dt=0.02, margin=0.05, velocity_margin=0.01, min_steps=4):
-    """The QP (build_problem's tuple) that :func:`solve_transition` solves first, for benchmarks."""
-    q0, v0, q1, v1 = (np.asarray(x, dtype=float) for x in (q0, v0, q1, v1))
-    ratio, inner, m = _setup(q0, v0, q1, v1, limits, dt, knot_dt, margin, velocity_margin, min_steps, 0.0)
-    n_steps, h = _knots(m, ratio, min_steps, dt)
-    return build_problem(q0, v0, q1, v1, n_steps, h, inner, 'acceleration', n_steps == m,
-                         near_bounds(q0, v0, q1, v1, inner))
-
-
 def _solve(problem, solver):
     import time
 

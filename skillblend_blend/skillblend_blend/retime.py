@@ -6,9 +6,9 @@
 2. TOPP-RA (``toppra``, Pham and Pham 2018) finds the fastest path speed ṡ(s) from rest to rest
    under the joint velocity and acceleration limits (times a margin), on a grid of knots.
 3. That speed profile, piecewise constant in s̈ (jerk unbounded), is sampled in time and
-   smoothed twice with a moving average ``2 a / j`` long: s̈ becomes continuous with a bounded
-   rate of change, the area under ṡ (the path length) is kept exactly, and the move takes two
-   averaging windows longer. Averaging can lift the speed above TOPP-RA's where that hugs its
+   smoothed with a moving average ``2 a / j`` long: s̈ becomes continuous with a bounded rate
+   of change, the area under ṡ (the path length) is kept exactly, and the move takes one
+   averaging window longer (2 s at the default 1.4 rad/s^2 and 1.4 rad/s^3). Averaging can lift the speed above TOPP-RA's where that hugs its
    limit curve (a curved stretch of the path): the check below catches it.
 4. The retimed samples are checked against the limits (finite differences, as everywhere); if
    they exceed one, the margin of step 2 is lowered and the whole is repeated. The jerk bound
@@ -20,9 +20,6 @@ The retimed skill starts and ends at rest at the skill's own end points.
 import dataclasses
 
 import numpy as np
-import toppra
-import toppra.algorithm
-import toppra.constraint
 from scipy.interpolate import CubicSpline
 
 #: Spacing of the TOPP-RA grid [s of taught time]: 50 knots per taught second.
@@ -31,8 +28,6 @@ GRID_DT = 0.02
 FIRST_MARGIN = 0.95
 MARGIN_STEP = 0.9
 MAX_TRIES = 12
-
-toppra.setup_logging('WARNING')
 
 
 class RetimeError(ValueError):
@@ -98,6 +93,13 @@ def retime(q, dt, limits, covariance=None):
 
 def _speed_profile(path, grid, limits, margin, dt):
     """Path positions s(t_k) [rad of arc length] at t_k = k dt, or None if TOPP-RA fails."""
+    # imported when retiming is asked for: toppra costs 1.4 s of CPU to import (the node starts
+    # without it)
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+
+    toppra.setup_logging('WARNING')
     vlim = np.stack([-limits.velocity, limits.velocity], axis=1) * margin
     alim = np.stack([-limits.acceleration, limits.acceleration], axis=1) * margin
     spline = toppra.SplineInterpolator(path.x, path(path.x))
@@ -118,13 +120,11 @@ def _speed_profile(path, grid, limits, margin, dt):
     h = np.minimum(t - t_grid[k], seg_t[k])
     s = np.clip(grid[k] + sd[k] * h + 0.5 * u * h ** 2, 0.0, grid[-1])
     s[-1] = grid[-1]
-    # Jerk-limited smoothing of the path speed: two moving averages, each 2 a / j long (a step of
-    # s̈ from +a to -a becomes a ramp at the jerk limit). Each keeps the sum of the speed samples,
-    # i.e. the path length, and the bounds of s̈; it pads the rests at both ends.
+    # Jerk-limited smoothing of the path speed: a moving average 2 a / j long (a step of s̈ from
+    # +a to -a becomes a ramp at the jerk limit, so s̈ is continuous). It keeps the sum of the
+    # speed samples, i.e. the path length, and the bounds of s̈; it pads the rests at both ends.
     width = max(int(round(2.0 * float(np.min(limits.acceleration / limits.jerk)) / dt)), 1)
-    speed = np.diff(s)
-    box = np.ones(width) / width
-    speed = np.convolve(np.convolve(speed, box), box)
+    speed = np.convolve(np.diff(s), np.ones(width) / width)
     s = np.concatenate([[0.0], np.cumsum(speed)])
     if not s[-1] > 0:
         return None

@@ -22,10 +22,12 @@ from skillblend_driver import ur5e
 #: expects a joint move to do, and the anchor of the planning defaults below.
 UR_MOVEJ_VELOCITY = 1.05        # [rad/s]
 UR_MOVEJ_ACCELERATION = 1.4     # [rad/s^2]
-#: Default planning jerk [rad/s^3]: the acceleration limit is reached in 1.4 / 4.2 = 0.33 s.
-#: Measured on the real object-B sequence (bench/bench_blend.py prints it per jerk_scale): the
-#: transfers' RMS jerk stays inside the issue's 3.2 rad/s^3 budget at this value.
-DEFAULT_JERK = 4.2
+#: Default planning jerk [rad/s^3]: the movej acceleration is reached in 1.4 / 1.4 = 1 s.
+#: Measured on the real object-B sequence (bench/bench_blend.py, jerk_scale sweep, 50 Hz):
+#: RMS ||jerk|| of the DMP / GMR / mixed plans 2.1 / 3.1 / 2.4 rad/s^3 at 1.4 rad/s^3, 3.1 / 8.6 /
+#: 6.5 at 2.8, 4.1 / 9.1 / 7.0 at 4.2 (each shorter than its plain concatenation under the same
+#: limits): 1.4 is the highest that keeps every plan inside the 3.2 rad/s^3 target.
+DEFAULT_JERK = 1.4
 
 #: Default planning scales (BlendOptions 0 = these): fractions of the UR5e ceilings in
 #: ``skillblend_driver.ur5e`` that give exactly the movej defaults above and DEFAULT_JERK.

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 from ros_testing import call_service, streamed_trajectory
 
+from skillblend_blend.time_parameterization import Limits
 from skillblend_driver import ur5e
 from skillblend_driver.conversions import joint_trajectory_to_arrays
 from skillblend_msgs.msg import BlendOptions
@@ -50,16 +51,18 @@ def test_sequence_through_real_lfd(tmp_path, launch_node, ros_node):
     # the returned points are trajectory_dt (10 ms) apart, each with velocities and accelerations
     assert np.allclose(np.diff(t)[:-1], 0.01, atol=1e-8) and 0 < t[-1] - t[-2] <= 0.01 + 1e-9
     assert qd is not None and qdd is not None
-    # metrics describe the plan at dt; the driver's interpolation of the points (computed here
-    # independently) is that plan: same duration and peaks, no jump, inside the limits in use
+    # metrics describe the plan at 50 Hz (positions every 20 ms); the driver's interpolation of
+    # the points (computed here independently) is that plan: same duration and peaks, no jump
     ts, qs = streamed_trajectory(res.trajectory, DT)
     v = np.diff(qs, axis=0) / DT
-    assert res.metrics.n_points == len(ts) and res.metrics.duration == pytest.approx(ts[-1], abs=1e-6)
-    assert np.allclose(res.metrics.peak_velocity, np.abs(v).max(axis=0), rtol=0.02, atol=1e-3)
-    assert np.linalg.norm(np.diff(v, axis=0), axis=1).max() <= 1.15 * res.metrics.max_velocity_jump
+    v50 = np.diff(qs[::10], axis=0) / 0.02
+    assert res.metrics.duration == pytest.approx(ts[-1], abs=1e-6)
+    assert abs(res.metrics.n_points - len(ts[::10])) <= 1
+    assert np.allclose(res.metrics.peak_velocity, np.abs(v50).max(axis=0), rtol=0.02, atol=1e-3)
+    assert np.linalg.norm(np.diff(v50, axis=0), axis=1).max() <= 1.15 * res.metrics.max_velocity_jump
     # these demos start and end at rest, so both may peak at one sample at the acceleration limit
     assert res.metrics.max_velocity_jump <= res.unblended_metrics.max_velocity_jump
-    # The joins stay inside the default planning limit (acceleration_scale 0.3); the skills keep
+    # The joins stay inside the default planning limit (1.4 rad/s^2); the skills keep
     # their own accelerations (this GMR ends moving, with a steeper bend than the limit), so the
     # bound is the larger of the two, each skill's peak taken from the lfd node here.
     gen = ros_node.create_client(GenerateSkill, '/lfd/generate_skill')
@@ -69,7 +72,7 @@ def test_sequence_through_real_lfd(tmp_path, launch_node, ros_node):
         assert g.success, g.message
         _, gq, _, _ = joint_trajectory_to_arrays(g.trajectory)
         skill_peak = np.maximum(skill_peak, np.abs(np.diff(gq, 2, axis=0)).max(axis=0) / DT ** 2)
-    limits_a = np.maximum(ur5e.ACCELERATION_LIMITS * 0.3, skill_peak)
+    limits_a = np.maximum(Limits.ur5e().acceleration, skill_peak)
     assert np.all(np.abs(qdd) <= limits_a * 1.01)
     assert np.all(np.abs(np.diff(v, axis=0) / DT) <= limits_a * 1.15)  # interpolation between 10 ms points
 

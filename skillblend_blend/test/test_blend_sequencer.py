@@ -97,11 +97,11 @@ def test_bad_options_and_input():
 
 
 def smooth_skills(moving_ends):
-    """Two reaches whose own jerk (d 4 pi^2 / T^3 <= 1.6 rad/s^3) is below the default jerk limit."""
+    """Two reaches whose own jerk (d 4 pi^2 / T^3 <= 0.4 rad/s^3) is below the default jerk limit."""
     a = ur5e.HOME + np.array([0.3, -0.1, 0.0, 0.14, -0.03, -1.2])
     b = a + np.array([0.5, 0.45, 0.43, -0.88, 0.0, 0.36])
     out = []
-    for (q0, q1, T, name) in ((a, b, 4.0, 'up'), (b + 0.03, a + 0.02, 3.5, 'down')):
+    for (q0, q1, T, name) in ((a, b, 5.0, 'up'), (b + 0.03, a + 0.02, 4.5, 'down')):
         t, q = reach(q0, q1, T, moving_ends)
         out.append(SkillTrajectory(t, q, None, name, 'dmp'))
     return out
@@ -197,9 +197,10 @@ def test_the_study_lspb_join_stays_selectable():
 
 
 def test_retimed_skills_stay_on_their_path_and_are_faster():
+    # at jerk_scale 0.06 (4.2 rad/s^3): the smoothing window 2 a / j is 0.67 s
     steps = smooth_skills(False)
-    taught = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT)
-    fast = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True), DT)
+    taught = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(jerk_scale=0.06), DT)
+    fast = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True, jerk_scale=0.06), DT)
     assert fast.t[-1] < taught.t[-1]
     limits = Limits.ur5e()
     qd = np.diff(fast.q, axis=0) / DT
@@ -207,5 +208,5 @@ def test_retimed_skills_stay_on_their_path_and_are_faster():
     assert np.all(np.abs(np.diff(qd, axis=0) / DT) <= limits.acceleration * (1 + 1e-3))
     # a step with a duration keeps its timing
     steps[0].keep_timing = True
-    kept = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True), DT)
+    kept = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True, jerk_scale=0.06), DT)
     assert fast.t[-1] < kept.t[-1] < taught.t[-1]

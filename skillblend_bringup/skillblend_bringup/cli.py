@@ -104,14 +104,15 @@ def parse_step(text):
 
 
 def _task_from_args(args):
-    from skillblend_bringup.task import Options, Task, load_task, resolve_configuration
+    from skillblend_blend.sequencer import SequenceOptions
+    from skillblend_bringup.task import Task, load_task, resolve_configuration
 
     if args.task:
         task = load_task(args.task)
     else:
         if not args.steps:
             raise ValueError('give steps (skill[:method[:gripper]] ...) or --task FILE')
-        task = Task(steps=[parse_step(s) for s in args.steps], start=ur5e.HOME, options=Options())
+        task = Task(steps=[parse_step(s) for s in args.steps], start=ur5e.HOME, options=SequenceOptions())
     named = {'home': ur5e.HOME}
     if args.start:
         task.start = resolve_configuration(_config_arg(args.start), named)

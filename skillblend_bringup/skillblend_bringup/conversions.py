@@ -10,7 +10,9 @@ def step_to_msg(step):
 
 
 def options_to_msg(options):
-    return BlendOptions(**dataclasses.asdict(options))
+    """SequenceOptions -> BlendOptions (its message fields; the rest are the blend node's parameters)."""
+    fields = BlendOptions.get_fields_and_field_types()
+    return BlendOptions(**{k: v for k, v in dataclasses.asdict(options).items() if k in fields})
 
 
 def metrics_to_dict(msg):

@@ -4,7 +4,7 @@ A task file is YAML::
 
     start: home                  # or a list of 6 joint positions [rad]
     end: home                    # optional; omitted = end at the last skill
-    options: {parabolic_blend: true, qp_transition: true, time_parameterize: true}
+    options: {retime_skills: true}  # SequenceOptions fields; omitted = defaults (all joins on)
     steps:
       - {skill: up_b, method: gmr, gripper: close, dwell: 0.5}
       - {skill: down_b, method: gmr}
@@ -17,6 +17,7 @@ import pathlib
 import numpy as np
 import yaml
 
+from skillblend_blend.sequencer import SequenceError, SequenceOptions
 from skillblend_driver import ur5e
 
 METHODS = ('dmp', 'gmr')
@@ -52,31 +53,11 @@ class Step:
 
 
 @dataclasses.dataclass
-class Options:
-    """Blend options; fields as skillblend_msgs/msg/BlendOptions (0 = the blend node's default)."""
-
-    parabolic_blend: bool = False
-    blend_window: int = 0
-    gmr_tolerance: bool = False
-    qp_transition: bool = False
-    time_parameterize: bool = False
-    velocity_scale: float = 0.0
-    acceleration_scale: float = 0.0
-
-    def __post_init__(self):
-        for name in ('velocity_scale', 'acceleration_scale'):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f'{name} must be in [0, 1] (a fraction of the UR5e limits)')
-        if self.blend_window < 0:
-            raise ValueError('blend_window must be >= 0')
-
-
-@dataclasses.dataclass
 class Task:
     steps: list
     start: np.ndarray
     end: np.ndarray | None = None
-    options: Options = dataclasses.field(default_factory=Options)
+    options: SequenceOptions = dataclasses.field(default_factory=SequenceOptions)
 
 
 def resolve_configuration(value, named):
@@ -100,7 +81,19 @@ def load_task(path, named=None):
     steps = [Step(**s) if isinstance(s, dict) else Step(skill=str(s)) for s in data['steps']]
     start = resolve_configuration(data.get('start', 'home'), named)
     end = resolve_configuration(data['end'], named) if data.get('end') is not None else None
-    return Task(steps=steps, start=start, end=end, options=Options(**(data.get('options') or {})))
+    return Task(steps=steps, start=start, end=end, options=options_from(data.get('options') or {}, path))
+
+
+def options_from(values, where=''):
+    """A task file's ``options`` mapping -> validated SequenceOptions (unknown keys are refused)."""
+    known = {f.name for f in dataclasses.fields(SequenceOptions)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ValueError(f'{where}: unknown options {unknown}; known: {sorted(known)}')
+    try:
+        return SequenceOptions(**values).resolved()
+    except SequenceError as exc:
+        raise ValueError(f'{where}: {exc}') from None
 
 
 def reference_steps(method_b='dmp', method_a='dmp', goals=None):
@@ -124,20 +117,23 @@ def reference_steps(method_b='dmp', method_a='dmp', goals=None):
     ]
 
 
-_QP_TP = dict(parabolic_blend=True, qp_transition=True, time_parameterize=True)
+_NONE = dict(parabolic_blend=False, gmr_tolerance=False, qp_transition=False, time_parameterize=False)
+_QP_TP = dict(parabolic_blend=True, qp_transition=True, time_parameterize=True, gmr_tolerance=False)
 
 #: The reference study's experiment matrix: name -> (method at B, method at A, options, what it shows).
 EXPERIMENTS = {
-    'no_blend': ('dmp', 'dmp', Options(), 'DMP skills played back to back, straight rest-to-rest transfers'),
-    'blend': ('dmp', 'dmp', Options(parabolic_blend=True), 'DMP skills joined by parabolic (LSPB) blends'),
-    'dmp_only': ('dmp', 'dmp', Options(parabolic_blend=True, time_parameterize=True),
+    'no_blend': ('dmp', 'dmp', SequenceOptions(**_NONE),
+                 'DMP skills played back to back, straight rest-to-rest transfers'),
+    'blend': ('dmp', 'dmp', SequenceOptions(**{**_NONE, 'parabolic_blend': True}),
+              'DMP skills joined by parabolic (LSPB) blends'),
+    'dmp_only': ('dmp', 'dmp', SequenceOptions(**{**_NONE, 'parabolic_blend': True, 'time_parameterize': True}),
                  'DMP for every skill, blends, time-parameterised transfers'),
-    'gmr_only': ('gmr', 'gmr', Options(parabolic_blend=True, time_parameterize=True),
+    'gmr_only': ('gmr', 'gmr', SequenceOptions(**{**_NONE, 'parabolic_blend': True, 'time_parameterize': True}),
                  'GMR for every skill, blends, time-parameterised transfers'),
-    'dmp_qp': ('dmp', 'dmp', Options(**_QP_TP), 'DMP skills, QP transitions'),
-    'gmr_qp': ('gmr', 'gmr', Options(**_QP_TP), 'GMR skills, QP transitions'),
-    'dmp_b_gmr_a': ('dmp', 'gmr', Options(**_QP_TP), 'DMP at B, GMR at A, QP transitions'),
-    'gmr_b_dmp_a': ('gmr', 'dmp', Options(**_QP_TP), 'GMR at B, DMP at A, QP transitions'),
-    'full': ('gmr', 'gmr', Options(gmr_tolerance=True, **_QP_TP),
+    'dmp_qp': ('dmp', 'dmp', SequenceOptions(**_QP_TP), 'DMP skills, QP transitions'),
+    'gmr_qp': ('gmr', 'gmr', SequenceOptions(**_QP_TP), 'GMR skills, QP transitions'),
+    'dmp_b_gmr_a': ('dmp', 'gmr', SequenceOptions(**_QP_TP), 'DMP at B, GMR at A, QP transitions'),
+    'gmr_b_dmp_a': ('gmr', 'dmp', SequenceOptions(**_QP_TP), 'GMR at B, DMP at A, QP transitions'),
+    'full': ('gmr', 'gmr', SequenceOptions(),
              'blend + GMR tolerance + QP + time parameterisation'),
 }

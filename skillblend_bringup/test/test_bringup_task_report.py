@@ -4,9 +4,10 @@ import json
 import numpy as np
 import pytest
 
+from skillblend_blend.sequencer import SequenceOptions
 from skillblend_bringup import report
 from skillblend_bringup.cli import parse_step
-from skillblend_bringup.task import EXPERIMENTS, Options, Step, load_task, reference_steps
+from skillblend_bringup.task import EXPERIMENTS, Step, load_task, reference_steps
 from skillblend_bringup.trajectory_io import load_trajectory, save_trajectory
 from skillblend_driver import ur5e
 
@@ -48,7 +49,10 @@ def test_reference_task_and_matrix():
                                 'gmr_b_dmp_a', 'full'}
     full = EXPERIMENTS['full'][2]
     assert full.parabolic_blend and full.gmr_tolerance and full.qp_transition and full.time_parameterize
-    assert EXPERIMENTS['no_blend'][2] == Options()
+    none = EXPERIMENTS['no_blend'][2]
+    assert not (none.parabolic_blend or none.gmr_tolerance or none.qp_transition or none.time_parameterize)
+    # one options type: the defaults of a task are every join on
+    assert full == SequenceOptions()
 
 
 def test_parse_step():
