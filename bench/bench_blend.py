@@ -188,10 +188,11 @@ def bench_sequence(skills):
                                 f'jerk {"ok" if m.rms_jerk <= TARGET_RMS_JERK else "MISSED"}',
                                 f'T {"ok" if m.duration <= p.duration else "MISSED"}'])
             if label == 'retimed':
-                ok += f', vs taught {m.duration / b.duration:.3f} ({"ok" if m.duration <= TARGET_RETIME * b.duration else "MISSED"})'
+                met = m.duration <= TARGET_RETIME * b.duration
+                ok += f', vs taught {m.duration / b.duration:.3f} ({"ok" if met else "MISSED"})'
+            core = wall if label == 'blended' else 0.0
             print(f'{plan:6s} {label:9s} {m.duration:7.2f} {m.peak_acceleration.max():9.2f} {m.rms_jerk:8.2f} '
-                  f'{m.max_velocity_jump:7.3f} {m.duration / p.duration:7.3f} {wall if label == "blended" else 0:6.3f}  '
-                  f'{ok}')
+                  f'{m.max_velocity_jump:7.3f} {m.duration / p.duration:7.3f} {core:6.3f}  {ok}')
         # where the roughness is: RMS jerk of the skill pieces vs the joins, in the blended plan
         marks = np.zeros(len(r.t), bool)
         for j, t0 in zip(r.junctions, r.junction_times):
@@ -199,15 +200,21 @@ def bench_sequence(skills):
             marks[i0:i0 + int(round(j.duration / DT)) + 1] = True
         jt = np.diff(r.q[::10], n=3, axis=0) / 0.02 ** 3
         in_join = marks[::10][1:-2]
-        rms = (lambda x: float(np.sqrt(np.mean(np.sum(x ** 2, axis=1)))) if len(x) else 0.0)
-        print(f'{plan:6s} RMS jerk in the joins {rms(jt[in_join]):.2f}, in the skills and holds {rms(jt[~in_join]):.2f} '
-              f'rad/s^3 ({in_join.mean():.0%} of the time in joins)')
-    print('jerk_scale sweep (dmp plan): ', end='')
-    for js in (0.03, 0.06, 0.12):
-        r = sequence(task_steps(skills, PLANS['dmp']), ur5e.HOME, ur5e.HOME, SequenceOptions(jerk_scale=js), DT)
-        m = m50(r.t, r.q)
-        print(f'j {js * ur5e.JERK_LIMITS[0]:.1f}: T {m.duration:.2f} s RMS jerk {m.rms_jerk:.2f}; ', end='')
-    print()
+        print(f'{plan:6s} RMS jerk in the joins {rms_norm(jt[in_join]):.2f}, in the skills and holds '
+              f'{rms_norm(jt[~in_join]):.2f} rad/s^3 ({in_join.mean():.0%} of the time in joins)')
+    print('jerk_scale sweep (T blended / T plain, RMS jerk, peak |qdd|):')
+    for js in (0.02, 0.03, 0.04, 0.06):
+        cells = []
+        for plan, methods in PLANS.items():
+            r = sequence(task_steps(skills, methods), ur5e.HOME, ur5e.HOME, SequenceOptions(jerk_scale=js), DT)
+            m, p = m50(r.t, r.q), m50(r.plain_t, r.plain_q)
+            cells.append(f'{plan} {m.duration / p.duration:.3f}, {m.rms_jerk:.2f}, {m.peak_acceleration.max():.2f}')
+        print(f'  j {js * ur5e.JERK_LIMITS[0]:.2f} rad/s^3: ' + ' | '.join(cells))
+
+
+def rms_norm(x):
+    """RMS over samples of the row norm, 0 for no rows."""
+    return float(np.sqrt(np.mean(np.sum(x ** 2, axis=1)))) if len(x) else 0.0
 
 
 def bench_service():

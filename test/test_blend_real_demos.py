@@ -1,16 +1,15 @@
-"""Real object-B demos: home -> Up_B -> Down_B -> Up_B -> Down_B -> home through the lfd and blend nodes.
+"""Real object-B demos through the lfd and blend nodes: home -> Up_B (dwell 1, close) -> Down_B ->
+Up_B (dwell 1, open) -> Down_B -> home, DMP-only, GMR-only and mixed, against plain concatenation.
 
-For DMP-only, GMR-only and mixed: blended vs plain concatenation (rest-to-rest trapezoidal moves
-under the same limits), printed side by side. Targets of issue 4: peak |qdd| at least 70 % lower,
-duration no longer, no velocity jump (at most one sample of the acceleration limit), every
-sample inside the UR5e limits. Numbers are recomputed here from the driver's interpolation of the
-returned points (every 10 ms), sampled every 2 ms as it streams them.
-
-Everything runs at the node's default scales (BlendOptions 0). The transfers are time-optimal,
-so the blended peak is the acceleration limit in use (0.3 x 800 deg/s^2 = 4.2 rad/s^2); plain
-DMP concatenation peaks at about 18 rad/s^2 (a 0.04 rad/s step where a DMP ends), GMR at about
-140 rad/s^2 (GMR skills start and end moving). The peak target is checked against the plain
-peak measured here, not against the limit.
+Targets of issue 12, at default options (every join on, jerk-limited), figures of the planned
+trajectory at 50 Hz (the node's metrics, checked here against the returned points):
+- peak |q̈| <= 1.8 rad/s^2 and RMS ||jerk|| <= 3.2 rad/s^3;
+- no velocity or acceleration jump: the largest 50 Hz velocity change is at most one 20 ms
+  step at that peak acceleration, and the peak jerk at most the skills' own (or the planning
+  limit, whichever is higher);
+- no longer than the plain concatenation (jerk-limited rest-to-rest moves under the same limits);
+- every streamed sample inside the UR5e limits;
+- with retime_skills: at least 25 % shorter than at taught timing, with the same targets.
 """
 import subprocess
 
@@ -18,24 +17,32 @@ import numpy as np
 import pytest
 from ros_testing import ROOT, call_service, streamed_trajectory
 
+from skillblend_blend.time_parameterization import Limits
 from skillblend_driver import ur5e
+from skillblend_driver.conversions import joint_trajectory_to_arrays
 from skillblend_msgs.msg import BlendOptions
 
 #: every joining method on (all flags false means plain concatenation)
-FULL_OPTIONS = BlendOptions(parabolic_blend=True, gmr_tolerance=True, qp_transition=True, time_parameterize=True)
+FULL_OPTIONS = dict(parabolic_blend=True, gmr_tolerance=True, qp_transition=True, time_parameterize=True)
 
 pytestmark = pytest.mark.integration
 DT = 0.002
+TASK = [('Up_B', 1.0, 'close'), ('Down_B', 0.0, ''), ('Up_B', 1.0, 'open'), ('Down_B', 0.0, '')]
 PLANS = {
     'dmp': ['dmp', 'dmp', 'dmp', 'dmp'],
     'gmr': ['gmr', 'gmr', 'gmr', 'gmr'],
     'mixed': ['dmp', 'gmr', 'gmr', 'dmp'],
 }
+PEAK_ACCELERATION, RMS_JERK, RETIME_RATIO = 1.8, 3.2, 0.75
+
+
+def peak_jerk_50hz(q):
+    return np.abs(np.diff(q[::10], n=3, axis=0)).max() / 0.02 ** 3
 
 
 def test_object_b_sequence(shared_demos, tmp_path, launch_node, ros_node):
     from skillblend_msgs.msg import SkillStep
-    from skillblend_msgs.srv import LearnSkill, SequenceSkills
+    from skillblend_msgs.srv import GenerateSkill, LearnSkill, SequenceSkills
     data = tmp_path / 'data'
     exe = ROOT / 'install' / 'skillblend_lfd' / 'lib' / 'skillblend_lfd' / 'skillblend-import'
     for skill in ('Up_B', 'Down_B'):
@@ -44,41 +51,66 @@ def test_object_b_sequence(shared_demos, tmp_path, launch_node, ros_node):
     launch_node('skillblend_lfd', 'lfd', {'skill_dir': str(tmp_path / 'skills'), 'data_dir': str(data)})
     launch_node('skillblend_blend', 'blend')
     learn = ros_node.create_client(LearnSkill, '/lfd/learn_skill')
+    gen = ros_node.create_client(GenerateSkill, '/lfd/generate_skill')
     seq = ros_node.create_client(SequenceSkills, '/blend/sequence_skills')
+    own_jerk = {}
     for skill in ('Up_B', 'Down_B'):
         for method in ('dmp', 'gmr'):
             r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method=method, demos=[skill],
                                                                  trim_idle=True), 180)
             assert r.success, r.message
-    amax = ur5e.ACCELERATION_LIMITS * 0.3  # the documented default acceleration_scale
+            g = call_service(ros_node, gen, GenerateSkill.Request(skill=skill, method=method, dt=DT), 60)
+            own_jerk[skill, method] = peak_jerk_50hz(joint_trajectory_to_arrays(g.trajectory)[1])
+    limits = Limits.ur5e()
     failures = []
-    print(f'\n{"plan":6s} {"":8s} {"duration":>9s} {"peak|qdd|":>10s} {"rms qdd":>8s} {"max dv":>8s}')
+    print(f'\n{"plan":6s} {"":8s} {"duration":>9s} {"peak|qdd|":>10s} {"rms jerk":>9s} {"max dv":>8s}')
     for plan, methods in PLANS.items():
-        steps = [SkillStep(skill=s, method=m) for s, m in zip(['Up_B', 'Down_B', 'Up_B', 'Down_B'], methods)]
-        req = SequenceSkills.Request(steps=steps, start_configuration=ur5e.HOME.tolist(),
-                                     end_configuration=ur5e.HOME.tolist(), options=FULL_OPTIONS)
-        res = call_service(ros_node, seq, req, 120)
-        assert res.success, res.message
-        # what the driver streams: its interpolation of the returned (10 ms) points, every 2 ms
-        t, q = streamed_trajectory(res.trajectory, DT)
-        v = np.diff(q, axis=0) / np.diff(t)[:, None]
-        a = np.diff(v, axis=0) / DT
-        jump = np.linalg.norm(np.diff(v, axis=0), axis=1).max()
-        b, p = res.metrics, res.unblended_metrics
-        for name, m in (('blended', b), ('plain', p)):
-            print(f'{plan:6s} {name:8s} {m.duration:9.3f} {max(m.peak_acceleration):10.3f} '
-                  f'{m.rms_acceleration:8.3f} {m.max_velocity_jump:8.4f}')
-        print(f'{plan:6s} ratio peak |qdd| {max(b.peak_acceleration) / max(p.peak_acceleration):.3f}; '
-              f'{res.message[:400]}')
-        assert np.all(ur5e.within_position_limits(q))
-        assert np.all(np.abs(v) <= ur5e.VELOCITY_LIMITS)
-        assert np.all(np.abs(a) <= ur5e.ACCELERATION_LIMITS)
-        assert jump <= np.linalg.norm(amax) * DT * 1.15, f'{plan}: velocity jump {jump}'  # 1.15: interpolation
-        if b.duration > p.duration:
-            failures.append(f'{plan}: blended {b.duration:.3f} s longer than plain {p.duration:.3f} s')
-        # every version: the blended peak is at most the acceleration limit in use
-        assert max(b.peak_acceleration) <= amax.max() * 1.001
-        if max(b.peak_acceleration) > 0.3 * max(p.peak_acceleration):
-            failures.append(f'{plan}: peak |qdd| {max(b.peak_acceleration):.2f} not 70 % below '
-                            f'{max(p.peak_acceleration):.2f}')
+        steps = [SkillStep(skill=s, method=m, dwell=d, gripper=g) for (s, d, g), m in zip(TASK, methods)]
+        results = {}
+        for label, retime in (('blended', False), ('retimed', True)):
+            req = SequenceSkills.Request(steps=steps, start_configuration=ur5e.HOME.tolist(),
+                                         end_configuration=ur5e.HOME.tolist(),
+                                         options=BlendOptions(retime_skills=retime, **FULL_OPTIONS))
+            res = call_service(ros_node, seq, req, 180)
+            if not res.success:
+                failures.append(f'{plan} {label}: {res.message}')
+                continue
+            results[label] = res
+        if 'blended' not in results:
+            continue
+        p = results['blended'].unblended_metrics
+        print(f'{plan:6s} {"plain":8s} {p.duration:9.3f} {max(p.peak_acceleration):10.3f} {p.rms_jerk:9.3f} '
+              f'{p.max_velocity_jump:8.4f}')
+        skill_jerk = max(own_jerk[s, m] for (s, _, _), m in zip(TASK, methods))
+        for label, res in results.items():
+            b = res.metrics
+            print(f'{plan:6s} {label:8s} {b.duration:9.3f} {max(b.peak_acceleration):10.3f} {b.rms_jerk:9.3f} '
+                  f'{b.max_velocity_jump:8.4f}')
+            # what the driver streams: its interpolation of the returned (10 ms) points, every 2 ms
+            t, q = streamed_trajectory(res.trajectory, DT)
+            v = np.diff(q, axis=0) / np.diff(t)[:, None]
+            a = np.diff(v, axis=0) / DT
+            assert np.all(ur5e.within_position_limits(q))
+            assert np.all(np.abs(v) <= ur5e.VELOCITY_LIMITS)
+            assert np.all(np.abs(a) <= ur5e.ACCELERATION_LIMITS)
+            # the node's 50 Hz figures are those of the returned points
+            assert max(b.peak_acceleration) == pytest.approx(
+                np.abs(np.diff(q[::10], n=2, axis=0)).max() / 0.02 ** 2, rel=0.05, abs=0.02)
+            name = f'{plan} {label}'
+            if max(b.peak_acceleration) > PEAK_ACCELERATION:
+                failures.append(f'{name}: peak |qdd| {max(b.peak_acceleration):.2f} > {PEAK_ACCELERATION} rad/s^2')
+            if b.rms_jerk > RMS_JERK:
+                failures.append(f'{name}: RMS jerk {b.rms_jerk:.2f} > {RMS_JERK} rad/s^3')
+            if b.max_velocity_jump > PEAK_ACCELERATION * 0.02 * 1.05:
+                failures.append(f'{name}: velocity jump {b.max_velocity_jump:.3f} rad/s in 20 ms')
+            if max(b.peak_jerk) > max(skill_jerk, limits.jerk.max()) * 1.25:
+                failures.append(f'{name}: acceleration jump, peak jerk {max(b.peak_jerk):.1f} rad/s^3 '
+                                f'(skills {skill_jerk:.1f})')
+            if label == 'blended' and b.duration > p.duration:
+                failures.append(f'{name}: {b.duration:.3f} s longer than plain {p.duration:.3f} s')
+        if 'retimed' in results:
+            ratio = results['retimed'].metrics.duration / results['blended'].metrics.duration
+            print(f'{plan:6s} retimed / taught timing {ratio:.3f}')
+            if ratio > RETIME_RATIO:
+                failures.append(f'{plan}: retimed {ratio:.3f} x the taught timing, not 25 % shorter')
     assert not failures, '; '.join(failures)

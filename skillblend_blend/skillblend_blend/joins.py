@@ -9,7 +9,8 @@ Two methods, chosen by ``SequenceOptions.join``:
        side is a moving skill end, the move may start (end) up to a few windows of samples
        inside the skill: the first window (0, blend_window, 2 blend_window, ...) whose move
        stays inside the span of the samples it replaces (plus ``path_tolerance``) is used, so a
-       skill ending in motion is brought to a dwell without overshooting its end and back.
+       skill ending in motion is brought to a dwell without overshooting its end and back
+       (pairs of windows, fewest replaced samples first; the least overshoot if none fits).
     With ``time_parameterize`` off the move takes at least as long as the baseline's
     rest-to-rest move over the same gap. Position, velocity and acceleration are continuous at
     every seam (rest ends, dwells and gripper events included).
@@ -160,11 +161,12 @@ def _close_jerk_limited(out, nxt, before, after, index, gap, residual, prefix, d
     # and replace at most MAX_WINDOW_FRACTION of it: the skill stays the skill
     wa_max = 0 if before.rest else max(int(min(before.n_piece, len(out)) * MAX_WINDOW_FRACTION) - 2, 0)
     wb_max = 0 if after.rest else max(int(len(nxt) * MAX_WINDOW_FRACTION) - 2, 0)
+    # Window pairs, fewest replaced samples first (each side on its own: a skill that starts
+    # moving back toward the gap is entered further in, the other side kept whole).
+    pairs = sorted({(min(ma * opts.blend_window, wa_max), min(mb * opts.blend_window, wb_max))
+                    for ma in WINDOW_MULTIPLES for mb in WINDOW_MULTIPLES}, key=lambda p: (p[0] + p[1], max(p)))
     best = None
-    for m in WINDOW_MULTIPLES:
-        wa, wb = min(m * opts.blend_window, wa_max), min(m * opts.blend_window, wb_max)
-        if best is not None and (wa, wb) == best[1:3]:
-            continue
+    for wa, wb in pairs:
         a_state = jerk_limited.boundary_state(out[:len(out) - wa], dt, 'end')
         b_state = jerk_limited.boundary_state(nxt[wb:], dt, 'start')
         try:

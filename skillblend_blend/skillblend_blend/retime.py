@@ -8,8 +8,9 @@
 3. That speed profile, piecewise constant in s̈ (jerk unbounded), is sampled in time and
    smoothed with a moving average ``2 a / j`` long: s̈ becomes continuous with a bounded rate
    of change, the area under ṡ (the path length) is kept exactly, and the move takes one
-   averaging window longer (2 s at the default 1.4 rad/s^2 and 1.4 rad/s^3). Averaging can lift the speed above TOPP-RA's where that hugs its
-   limit curve (a curved stretch of the path): the check below catches it.
+   averaging window longer (2 s at the default 1.4 rad/s^2 and 1.4 rad/s^3). Averaging can
+   lift the speed above TOPP-RA's where that hugs its limit curve (a curved stretch of the
+   path): the check below catches it.
 4. The retimed samples are checked against the limits (finite differences, as everywhere); if
    they exceed one, the margin of step 2 is lowered and the whole is repeated. The jerk bound
    of that check is the limit or the skill's own peak jerk at taught timing, whichever is

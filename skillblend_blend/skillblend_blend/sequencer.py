@@ -218,7 +218,13 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
     if any((opts.parabolic_blend, opts.gmr_tolerance, opts.qp_transition, opts.time_parameterize)):
         # Against the UR5e limits themselves: skills keep their taught accelerations, which may
         # exceed the planning scales; the joins between them are planned inside the scales.
-        _check_limits(blended, dt, Limits.ceiling(), jerk=opts.join == 'jerk_limited')
+        # Jerk: the ceiling, or a skill's own peak where that is higher (a skill's roughness is the
+        # learning's; what is checked here is that the joins add none above the ceiling).
+        ceiling = Limits.ceiling()
+        own = np.max([np.abs(np.diff(pc.q, n=3, axis=0)).max(axis=0) / dt ** 3 for pc in pieces if len(pc.q) > 3]
+                     + [np.zeros(6)], axis=0)
+        _check_limits(blended, dt, dataclasses.replace(ceiling, jerk=np.maximum(ceiling.jerk, own)),
+                      jerk=opts.join == 'jerk_limited')
     plain, _, plain_events, pjt = _join(pieces, opts, limits, dt, blended=False)
     t = np.arange(len(blended)) * dt
     pt = np.arange(len(plain)) * dt

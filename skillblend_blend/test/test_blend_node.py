@@ -60,8 +60,9 @@ def test_sequence_through_real_lfd(tmp_path, launch_node, ros_node):
     assert abs(res.metrics.n_points - len(ts[::10])) <= 1
     assert np.allclose(res.metrics.peak_velocity, np.abs(v50).max(axis=0), rtol=0.02, atol=1e-3)
     assert np.linalg.norm(np.diff(v50, axis=0), axis=1).max() <= 1.15 * res.metrics.max_velocity_jump
-    # these demos start and end at rest, so both may peak at one sample at the acceleration limit
-    assert res.metrics.max_velocity_jump <= res.unblended_metrics.max_velocity_jump
+    # blending adds no velocity jump: the largest 50 Hz change is at most the plain concatenation's
+    # (there a GMR skill's own start, which both keep)
+    assert res.metrics.max_velocity_jump <= res.unblended_metrics.max_velocity_jump * (1 + 1e-9)
     # The joins stay inside the default planning limit (1.4 rad/s^2); the skills keep
     # their own accelerations (this GMR ends moving, with a steeper bend than the limit), so the
     # bound is the larger of the two, each skill's peak taken from the lfd node here.
