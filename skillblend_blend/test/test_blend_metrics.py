@@ -57,3 +57,19 @@ def test_to_dict_has_message_fields():
 def test_bad_input_raises(t, q):
     with pytest.raises(ValueError):
         compute_metrics(t, q)
+
+
+def test_metrics_at_50_hz_are_those_of_positions_every_20_ms():
+    # q = t^3 on every joint: jerk 6 rad/s^3 exactly, whatever the sampling; 2 s at 2 ms
+    # measured at 50 Hz gives 101 positions, 20 ms apart.
+    from skillblend_blend.metrics import SMOOTHNESS_RATE
+    t = np.arange(1001) * 0.002
+    q = np.repeat((t ** 3)[:, None], 6, axis=1)
+    m = compute_metrics(t, q, rate=SMOOTHNESS_RATE)
+    assert m.n_points == 101 and m.duration == pytest.approx(2.0)
+    assert m.rms_jerk == pytest.approx(6.0 * np.sqrt(6), rel=1e-6)
+    # a velocity step inside one 20 ms interval shows as one 50 Hz jump of the same size
+    q2 = np.where(t[:, None] > 1.001, (t[:, None] - 1.001) * 0.5, 0.0) * np.ones((1, 6))
+    m2 = compute_metrics(t, q2, rate=SMOOTHNESS_RATE)
+    assert m2.max_velocity_jump <= 0.5 * np.sqrt(6) * (1 + 1e-9)
+    assert m2.max_velocity_jump > 0.4 * np.sqrt(6)

@@ -77,6 +77,14 @@ def test_sequence_through_real_lfd(tmp_path, launch_node, ros_node):
     assert np.all(np.abs(qdd) <= limits_a * 1.01)
     assert np.all(np.abs(np.diff(v, axis=0) / DT) <= limits_a * 1.15)  # interpolation between 10 ms points
 
+    # jerk_scale reaches the planner: at 3 x the default jerk the time-optimal joins are shorter
+    flags = dict(parabolic_blend=True, gmr_tolerance=True, qp_transition=True, time_parameterize=True)
+    faster = call_service(ros_node, seq, SequenceSkills.Request(
+        steps=steps, start_configuration=ur5e.HOME.tolist(), end_configuration=ur5e.HOME.tolist(),
+        options=BlendOptions(jerk_scale=3 * Limits.ur5e().jerk[0] / ur5e.JERK_LIMITS[0], **flags)), 60)
+    assert faster.success, faster.message
+    assert faster.metrics.duration < res.metrics.duration
+
     # bad input: the node answers success false and stays up
     bad = [
         (SequenceSkills.Request(steps=[], start_configuration=ur5e.HOME.tolist()), 'no steps'),
