@@ -3,15 +3,14 @@
 One row per quantity (velocity, acceleration), one column per trajectory (e.g. blended vs
 plain concatenation), six joints per panel, dashed lines at the junctions. Derivatives come
 from :func:`skillblend_blend.metrics.derivatives`, so the figures show what the metrics measure.
+Figures are drawn on :class:`matplotlib.figure.Figure` objects, not through pyplot, so importing or
+using this module never selects a matplotlib backend for the process (a PNG needs none).
 """
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from skillblend_blend.metrics import derivatives  # noqa: E402
-from skillblend_driver import ur5e  # noqa: E402
+from skillblend_blend.metrics import derivatives
+from skillblend_driver import ur5e
 
 
 def plot_profiles(trajectories, path, junction_times=None, title='', joint_names=ur5e.JOINT_NAMES, dpi=120):
@@ -35,7 +34,8 @@ def plot_profiles(trajectories, path, junction_times=None, title='', joint_names
     n = len(trajectories)
     if n == 0:
         raise ValueError('no trajectories to plot')
-    fig, axes = plt.subplots(2, n, figsize=(5.5 * n, 6), sharex='col', squeeze=False)
+    fig = Figure(figsize=(5.5 * n, 6))
+    axes = fig.subplots(2, n, sharex='col', squeeze=False)
     for c, (label, t, q) in enumerate(trajectories):
         t = np.asarray(t, dtype=float)
         qd, qdd, _ = derivatives(t, q)
@@ -59,5 +59,4 @@ def plot_profiles(trajectories, path, junction_times=None, title='', joint_names
         fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
-    plt.close(fig)
     return path

@@ -157,13 +157,11 @@ def render_page(results):
 
 def write_summary_plot(out, entries):
     """Bar charts of executed duration, peak |q̈| and RMS jerk per experiment -> PNG path (relative)."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     names = [e['name'] for e in entries]
-    figure, axes = plt.subplots(1, 3, figsize=(15, 4))
+    figure = Figure(figsize=(15, 4))
+    axes = figure.subplots(1, 3)
     for ax, (key, title) in zip(axes, (('duration', 'duration [s]'), ('peak_acceleration', 'peak |q̈| [rad/s²]'),
                                        ('rms_jerk', 'RMS ‖jerk‖ [rad/s³]'))):
         values = []
@@ -179,7 +177,6 @@ def write_summary_plot(out, entries):
     path = pathlib.Path(out) / 'plots' / 'summary.png'
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=100)
-    plt.close(figure)
     return str(path.relative_to(out))
 
 

@@ -1,10 +1,10 @@
 """Offscreen rendering of the cell to PNG, for reports.
 
-Uses MuJoCo's offscreen renderer with ``MUJOCO_GL=egl`` (the package's default, set on import of
-``skillblend_sim``; headless; needs the system libraries ``libegl1`` and ``libgl1-mesa-dri``).
-Where no GL context can be made, :class:`Renderer` raises
+Uses MuJoCo's offscreen renderer with ``MUJOCO_GL=egl`` (headless; needs the system libraries
+``libegl1`` and ``libgl1-mesa-dri``); a program chooses that before importing this module with
+:func:`skillblend_sim.gl.configure`. Where no GL context can be made, :class:`Renderer` raises
 :class:`RenderingUnavailableError` with the reason, so callers can skip frames instead of crashing.
-PNG files are written by matplotlib (Agg), atomically (temp file + rename).
+PNG files are written by Pillow, atomically (temp file + rename).
 """
 import os
 import tempfile
@@ -12,8 +12,7 @@ import tempfile
 import mujoco
 import numpy as np
 
-import skillblend_sim
-from skillblend_sim import scene
+from skillblend_sim import gl, scene
 
 
 class RenderingUnavailableError(RuntimeError):
@@ -38,8 +37,8 @@ class Renderer:
 
     def __init__(self, model, width=640, height=480):
         self._model = model
-        if skillblend_sim.GL_PROBLEM:
-            raise RenderingUnavailableError(f'offscreen rendering is not available: {skillblend_sim.GL_PROBLEM}')
+        if gl.problem():
+            raise RenderingUnavailableError(f'offscreen rendering is not available: {gl.problem()}')
         try:
             self._renderer = mujoco.Renderer(model, height=height, width=width)
         except Exception as error:  # mujoco raises plain Exceptions from the GL layer
@@ -79,16 +78,14 @@ class Renderer:
 
 def write_png(path, image):
     """Write an RGB image (shape (h, w, 3), uint8) to ``path`` via a temp file and rename."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.image
+    from PIL import Image
 
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(suffix='.png', dir=directory)
     os.close(fd)
     try:
-        matplotlib.image.imsave(tmp, np.asarray(image, dtype=np.uint8), format='png')
+        Image.fromarray(np.asarray(image, dtype=np.uint8)).save(tmp, format='PNG')
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)

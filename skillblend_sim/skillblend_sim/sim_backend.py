@@ -29,6 +29,7 @@ import numpy as np
 from skillblend_driver import ur5e
 from skillblend_driver.robot_interface import RobotBackend, RobotState
 from skillblend_sim import cell, scene
+from skillblend_sim.viewer import open_viewer
 
 #: The 2F-85 driver joint travels 0 (open) ... 0.8 rad (closed); its actuator takes 0 ... 255.
 _GRIPPER_TRAVEL = 0.8
@@ -56,10 +57,12 @@ class SimBackend(RobotBackend):
         Initial joint positions [rad]; default ``ur5e.HOME``.
     stop_deceleration : float
         ``a`` of :meth:`stop` (UR's speedStop [m/s^2] after speedL, servoStop [rad/s^2] otherwise).
+    viewer : bool
+        Open the live viewer (:mod:`skillblend_sim.viewer`); :attr:`viewer_problem` says why not.
     """
 
     def __init__(self, *, real_time=False, object_a_offset=(0.0, 0.0, 0.0), seed=0, ft_noise=0.0,
-                 q0=None, stop_deceleration=DEFAULT_STOP_DECELERATION):
+                 q0=None, stop_deceleration=DEFAULT_STOP_DECELERATION, viewer=False):
         if not 0 < stop_deceleration < np.inf:
             raise ValueError(f'stop_deceleration must be a positive finite number, got {stop_deceleration}')
         self.stop_deceleration = float(stop_deceleration)
@@ -91,6 +94,7 @@ class SimBackend(RobotBackend):
         self._real_time = bool(real_time)
         self._connected = False
         self.reset(q0)
+        self.viewer, self.viewer_problem = open_viewer(m, self.data, self._flange) if viewer else (None, None)
 
     # Options ----------------------------------------------------------------------------------
     @property
@@ -137,6 +141,8 @@ class SimBackend(RobotBackend):
         if self._connected:
             self.stop()
         self._connected = False
+        if self.viewer is not None:
+            self.viewer.close()
 
     def read_state(self):
         """Current :class:`RobotState` (sim time; the wrench lags the state by one step)."""
@@ -263,6 +269,8 @@ class SimBackend(RobotBackend):
         # step1 brings kinematics and position sensors to the new state for read_state.
         mujoco.mj_step2(m, d)
         mujoco.mj_step1(m, d)
+        if self.viewer is not None:
+            self.viewer.sync(d, self._external[:3])
         if self._real_time:
             now = time.monotonic()
             if self._deadline is None or now - self._deadline > 10 * self.period:

@@ -53,8 +53,10 @@ def test_unknown_camera_is_a_clear_error(renderer):
 @pytest.mark.skipif(ctypes.util.find_library('OSMesa') is not None, reason='OSMesa is installed here')
 def test_missing_gl_library_gives_a_clear_error_and_the_sim_still_runs():
     # MUJOCO_GL names a backend whose library is absent: a crash of `import mujoco` in PyOpenGL
-    # without the guard in skillblend_sim/__init__.py.
+    # without the entry point's gl.configure() before it.
     code = textwrap.dedent('''
+        from skillblend_sim import gl
+        print('PROBLEM', gl.configure())
         from skillblend_sim import render, scene
         from skillblend_sim.sim_backend import SimBackend
         b = SimBackend(); b.connect(); b.hold(); b.wait_period()
@@ -68,3 +70,38 @@ def test_missing_gl_library_gives_a_clear_error_and_the_sim_still_runs():
     assert result.returncode == 0, result.stderr
     assert 'UNAVAILABLE' in result.stdout and 'libOSMesa is not installed' in result.stdout
     assert 'Traceback' not in result.stderr
+
+
+def test_importing_the_package_sets_no_environment():
+    # Issue #15: no side effects on import. MUJOCO_GL is chosen by the programs (gl.configure).
+    code = textwrap.dedent('''
+        import os
+        before = dict(os.environ)
+        import skillblend_sim, skillblend_sim.render, skillblend_sim.viewer, skillblend_sim.sim_backend
+        import skillblend_blend.plots
+        import matplotlib
+        changed = {k for k in set(before) | set(os.environ) if before.get(k) != os.environ.get(k)}
+        print('CHANGED', sorted(changed))
+        # None while nothing chose one (matplotlib.use, or pyplot's first use, would)
+        print('BACKEND_CHOSEN', matplotlib.rcParams._get_backend_or_none() is not None)
+    ''')
+    env = {k: v for k, v in os.environ.items() if k not in ('MUJOCO_GL', 'MPLBACKEND')}
+    result = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert 'CHANGED []' in result.stdout
+    assert 'BACKEND_CHOSEN False' in result.stdout
+
+
+def test_configure_chooses_the_backend_before_mujoco_is_imported():
+    code = textwrap.dedent('''
+        import os
+        from skillblend_sim import gl
+        print('FIRST', gl.configure('glfw'), os.environ['MUJOCO_GL'])
+        import mujoco
+        print('LATE', gl.configure('egl'))
+    ''')
+    env = {k: v for k, v in os.environ.items() if k != 'MUJOCO_GL'}
+    result = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert 'FIRST None glfw' in result.stdout
+    assert 'LATE MuJoCo was imported with MUJOCO_GL=glfw before egl was chosen' in result.stdout
