@@ -42,6 +42,8 @@ def cmd_up(args):
 
     names = args.nodes or ([n for n in NODES if n != 'operator'] if args.backend == 'rtde' else list(NODES))
     params = node_parameters(args.data_dir, args.backend, args.robot_ip, not args.fast)
+    if args.viewer:
+        params['driver']['sim.viewer'] = True
     log_dir = pathlib.Path(args.data_dir) / 'logs'
     with NodeGroup(log_dir) as group:
         for name in names:
@@ -213,6 +215,7 @@ def build_parser():
     p.add_argument('--data-dir', default=DEFAULT_DATA_DIR, type=pathlib.Path)
     p.add_argument('--fast', action='store_true', help='sim as fast as possible (not for teaching)')
     p.add_argument('--nodes', nargs='*', help='only these nodes')
+    p.add_argument('--viewer', action='store_true', help="MuJoCo's live viewer on the sim cell (needs a display)")
     p.set_defaults(func=cmd_up)
 
     p = sub.add_parser('import', help='text recordings (<Skill>/<n>/record_j.txt ...) -> demo bags <out>/<Skill>/<n>')

@@ -39,3 +39,5 @@ driver:
       object_rate: 30.0         # [Hz] /sim/peg_pose, /sim/object_a_pose, /sim/object_b_pose
       ft_noise: 0.0             # [N] F/T force noise std (torque: x 0.01 m)
       seed: 0                   # [-] F/T noise seed
+      viewer: false             # MuJoCo's interactive viewer on the cell (needs a display; without one
+                                #   the driver says so once and runs on)

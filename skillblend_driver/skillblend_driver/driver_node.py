@@ -12,6 +12,7 @@ import sys
 import time
 
 import numpy as np
+import rclpy.logging
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -63,6 +64,8 @@ PARAMETERS = (
     ('sim.object_rate', 30.0, 'rate of the /sim/*_pose topics [Hz]', False),
     ('sim.ft_noise', 0.0, 'F/T force noise standard deviation [N] (torque x 0.01 m)', False),
     ('sim.seed', 0, 'seed of the F/T noise', False),
+    ('sim.viewer', False, 'open MuJoCo\'s interactive viewer on the cell (needs a display; without one the '
+     'driver says so once and runs on)', False),
 )
 OBJECT_TOPICS = {'peg': '/sim/peg_pose', 'object_a': '/sim/object_a_pose', 'object_b': '/sim/object_b_pose'}
 
@@ -71,13 +74,20 @@ def _make_backend(p):
     """The backend named by the parameters ``p``; SystemExit with the reason when impossible."""
     if p['backend'] == 'sim':
         try:
+            # MuJoCo takes its GL backend from MUJOCO_GL when first imported: the viewer's window
+            # needs glfw; otherwise keep the environment's (tools/env.sh: egl).
+            importlib.import_module('skillblend_sim.gl').configure('glfw' if p['sim.viewer'] else None)
             module = importlib.import_module('skillblend_sim.sim_backend')
         except ImportError as exc:
             raise SystemExit(f'backend "sim" needs the skillblend_sim package: {exc}') from exc
         try:
-            return module.SimBackend(real_time=p['sim.real_time'], object_a_offset=p['sim.object_a_offset'],
-                                     ft_noise=p['sim.ft_noise'], seed=p['sim.seed'],
-                                     stop_deceleration=p['stop_deceleration'])
+            backend = module.SimBackend(real_time=p['sim.real_time'], object_a_offset=p['sim.object_a_offset'],
+                                        ft_noise=p['sim.ft_noise'], seed=p['sim.seed'],
+                                        stop_deceleration=p['stop_deceleration'], viewer=p['sim.viewer'])
+            if backend.viewer_problem:
+                rclpy.logging.get_logger('driver').warning(
+                    f'sim.viewer: no live viewer: {backend.viewer_problem}; the simulation runs on without it')
+            return backend
         except ValueError as exc:
             raise SystemExit(f'driver: bad sim parameters: {exc}') from exc
     if p['backend'] == 'rtde':

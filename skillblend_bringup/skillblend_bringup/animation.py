@@ -1,0 +1,234 @@
+"""Animations of executed runs: the cell rendered offscreen from the states recorded while it ran.
+
+A run's recording (:class:`StateRecording`, ``<name>_states.npz``) holds the joint states and the
+peg poses the sim driver published during the execution (``/joint_states``, ``/sim/peg_pose``),
+on the driver's simulated clock; nothing is simulated again. Frames are sampled from it at
+:data:`FPS` (joints interpolated linearly, the peg's position linearly and its orientation by
+slerp), rendered by :class:`skillblend_sim.render.Renderer` with the experiment's name and the
+time on each frame, and written as one animated WebP (Pillow; every browser plays it inline).
+
+The gripper is drawn closed while the peg sits between its fingers (the peg tip within
+:data:`HELD_TOLERANCE` of where a held peg's tip is, from the flange pose), open otherwise: the
+driver publishes no gripper state, and this is what the recorded poses show. ROS-free.
+"""
+import dataclasses
+import os
+import pathlib
+import tempfile
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from skillblend_driver import ur5e
+
+#: Frame rate of the animations [1/s] (the time on the frames is the run's, not sped up).
+FPS = 12.0
+#: Frame size [px].
+WIDTH, HEIGHT = 480, 360
+#: Offscreen quality: a 1024 px shadow map and no multisampling render a 480 x 360 frame about
+#: twice as fast as MuJoCo's defaults (4096, 4x) under llvmpipe (measured: 0.10 s against 0.23 s).
+SHADOW_SIZE = 1024
+OFFSCREEN_SAMPLES = 0
+#: Peg tip within this distance [m] of a held peg's tip: drawn held (gripper closed).
+HELD_TOLERANCE = 0.015
+#: WebP quality 0 ... 100 and encoder effort 0 (fastest) ... 6.
+WEBP_QUALITY = 70
+WEBP_METHOD = 0
+
+
+@dataclasses.dataclass
+class StateRecording:
+    """States of the cell during one executed run (simulated clock).
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Joint-state times [s], increasing.
+    q : ndarray, shape (n, 6)
+        Joint positions [rad].
+    peg_t : ndarray, shape (m,)
+        Peg pose times [s] (the joint-state time at which each pose arrived).
+    peg_position : ndarray, shape (m, 3)
+        Peg frame (tip centre) [m], base frame.
+    peg_quaternion : ndarray, shape (m, 4)
+        (x, y, z, w).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    peg_t: np.ndarray
+    peg_position: np.ndarray
+    peg_quaternion: np.ndarray
+
+    def __post_init__(self):
+        self.t, self.q = np.asarray(self.t, float), np.asarray(self.q, float)
+        self.peg_t = np.asarray(self.peg_t, float)
+        self.peg_position = np.asarray(self.peg_position, float).reshape(-1, 3)
+        self.peg_quaternion = np.asarray(self.peg_quaternion, float).reshape(-1, 4)
+        if self.t.ndim != 1 or self.q.shape != (self.t.size, ur5e.DOF) or self.t.size < 2:
+            raise ValueError(f'a recording needs at least 2 joint states: t (n,), q (n, {ur5e.DOF})')
+        if np.any(np.diff(self.t) <= 0):
+            raise ValueError('joint-state times must increase')
+        if not (self.peg_t.size == len(self.peg_position) == len(self.peg_quaternion)):
+            raise ValueError('peg_t, peg_position and peg_quaternion must have one row per pose')
+
+    @property
+    def duration(self):
+        """[s]"""
+        return float(self.t[-1] - self.t[0])
+
+    def save(self, path):
+        """Write as .npz (atomically)."""
+        path = pathlib.Path(path)
+        tmp = path.with_name(path.name + '.tmp.npz')
+        np.savez(tmp, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path):
+        with np.load(path, allow_pickle=False) as data:
+            missing = [f.name for f in dataclasses.fields(cls) if f.name not in data]
+            if missing:
+                raise ValueError(f'{path}: a state recording needs arrays {missing}')
+            return cls(**{f.name: np.asarray(data[f.name]) for f in dataclasses.fields(cls)})
+
+
+def trim_still(recording, tolerance=1e-3, margin=0.5):
+    """``recording`` without the still arm before the first and after the last motion.
+
+    A run is recorded from the request on, while the blend node still plans; keeps ``margin`` [s]
+    of stillness at either end. Motion: any joint more than ``tolerance`` [rad] from where it
+    stood at that end.
+    """
+    r = recording
+    moved = np.flatnonzero(np.abs(r.q - r.q[0]).max(axis=1) > tolerance)
+    settled = np.flatnonzero(np.abs(r.q - r.q[-1]).max(axis=1) > tolerance)
+    if moved.size == 0:
+        return r
+    start, end = r.t[moved[0]] - margin, r.t[settled[-1]] + margin if settled.size else r.t[-1]
+    keep = (r.t >= start) & (r.t <= end)
+    pegs = (r.peg_t >= start) & (r.peg_t <= end)
+    t0 = r.t[keep][0]
+    return StateRecording(r.t[keep] - t0, r.q[keep], r.peg_t[pegs] - t0, r.peg_position[pegs], r.peg_quaternion[pegs])
+
+
+def frame_states(recording, fps=FPS):
+    """The states at the animation's frame times.
+
+    Returns
+    -------
+    times : ndarray, shape (k,)
+        [s] from the start of the run.
+    q : ndarray, shape (k, 6)
+        [rad]
+    peg_position : ndarray, shape (k, 3) or None
+        [m] (None when no peg pose was recorded).
+    peg_quaternion : ndarray, shape (k, 4) or None
+    held : ndarray of bool, shape (k,)
+        The peg is between the fingers (the gripper is drawn closed).
+    """
+    r = recording
+    times = np.arange(0.0, r.duration + 0.5 / fps, 1.0 / fps)
+    t = r.t[0] + np.minimum(times, r.duration)
+    q = np.column_stack([np.interp(t, r.t, r.q[:, j]) for j in range(ur5e.DOF)])
+    if r.peg_t.size == 0:
+        return times, q, None, None, np.zeros(times.size, bool)
+    order = np.argsort(r.peg_t, kind='stable')
+    peg_t, position, quaternion = r.peg_t[order], r.peg_position[order], r.peg_quaternion[order]
+    keep = np.concatenate([[True], np.diff(peg_t) > 0])
+    peg_t, position, quaternion = peg_t[keep], position[keep], quaternion[keep]
+    tc = np.clip(t, peg_t[0], peg_t[-1])
+    peg_position = np.column_stack([np.interp(tc, peg_t, position[:, i]) for i in range(3)])
+    if peg_t.size >= 2:
+        peg_quaternion = Slerp(peg_t, Rotation.from_quat(quaternion))(tc).as_quat()
+    else:
+        peg_quaternion = np.repeat(quaternion[:1], times.size, axis=0)
+    return times, q, peg_position, peg_quaternion, held_peg(q, peg_position)
+
+
+def held_peg(q, peg_position):
+    """Whether the peg tip is where a peg held by the gripper has it (bool per row)."""
+    from skillblend_sim import cell
+
+    flange, quaternion = ur5e.flange_pose(np.atleast_2d(q))
+    axis = Rotation.from_quat(quaternion).apply([0.0, 0.0, 1.0])
+    tip = flange + (cell.TOOL_LENGTH + cell.PEG_GRASP_TO_TIP) * axis
+    return np.linalg.norm(np.atleast_2d(peg_position) - tip, axis=1) < HELD_TOLERANCE
+
+
+def render_animation(path, recording, label, geometry=None, fps=FPS, camera='overview', width=WIDTH,
+                     height=HEIGHT, on_progress=None):
+    """Render ``recording`` to an animated WebP at ``path``; return the number of frames.
+
+    Parameters
+    ----------
+    path : path-like
+        Output ``.webp`` (written atomically: nothing is left behind when rendering fails).
+    recording : StateRecording
+    label : str
+        Drawn on every frame with the run's time.
+    geometry : skillblend_sim.cell.CellGeometry, optional
+        The cell the run was executed in (object A's place).
+    on_progress : callable(int, int), optional
+        Called as ``on_progress(frames_done, frames_total)`` every 100 frames.
+
+    Raises
+    ------
+    skillblend_sim.render.RenderingUnavailableError
+        No offscreen GL here.
+    """
+    from skillblend_sim import gl
+
+    gl.configure()  # before MuJoCo is first imported in this process: headless EGL unless chosen
+    from PIL import Image
+
+    from skillblend_sim import render, scene
+
+    times, q, peg_position, peg_quaternion, held = frame_states(recording, fps)
+    model = scene.build_model(geometry)
+    model.vis.quality.shadowsize = SHADOW_SIZE
+    model.vis.quality.offsamples = OFFSCREEN_SAMPLES
+    frames = []
+    with render.Renderer(model, width, height) as renderer:
+        for i, time_s in enumerate(times):
+            data = render.state_data(model, q[i], None if peg_position is None else peg_position[i],
+                                     None if peg_quaternion is None else peg_quaternion[i],
+                                     gripper=0.0 if held[i] else 1.0)
+            image = Image.fromarray(renderer.render(data, camera))
+            _caption(image, f'{label}   t = {time_s:5.1f} s')
+            frames.append(image)
+            if on_progress is not None and (i + 1) % 100 == 0:
+                on_progress(i + 1, len(times))
+    path = pathlib.Path(path)
+    fd, tmp = tempfile.mkstemp(suffix='.webp', dir=path.parent)
+    os.close(fd)
+    try:
+        frames[0].save(tmp, format='WEBP', save_all=True, append_images=frames[1:], duration=round(1000.0 / fps),
+                       loop=0, quality=WEBP_QUALITY, method=WEBP_METHOD)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return len(frames)
+
+
+def _caption(image, text):
+    from PIL import ImageDraw, ImageFont
+
+    draw = ImageDraw.Draw(image)
+    font = ImageFont.load_default(size=16)
+    box = draw.textbbox((8, 6), text, font=font)
+    draw.rectangle((box[0] - 4, box[1] - 3, box[2] + 4, box[3] + 3), fill=(0, 0, 0))
+    draw.text((8, 6), text, fill=(255, 255, 255), font=font)
+
+
+def read_animation(path):
+    """Frames of an animated image as RGB arrays and their durations [ms] (for checks and tests)."""
+    from PIL import Image, ImageSequence
+
+    frames, durations = [], []
+    with Image.open(path) as image:
+        for frame in ImageSequence.Iterator(image):
+            frames.append(np.asarray(frame.convert('RGB')))
+            durations.append(frame.info.get('duration'))
+    return frames, durations

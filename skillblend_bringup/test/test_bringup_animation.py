@@ -1,0 +1,83 @@
+"""Animations of executed runs from recorded states (offscreen rendering; skipped without GL)."""
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from skillblend_bringup import animation
+from skillblend_bringup.motion import minimum_jerk_move
+from skillblend_driver import ur5e
+from skillblend_sim import cell
+
+
+def _held_tip(q):
+    """Where a held peg's tip is for arm configuration q (the cell's grasp geometry)."""
+    p, quat = ur5e.flange_pose(q)
+    return p + (cell.TOOL_LENGTH + cell.PEG_GRASP_TO_TIP) * Rotation.from_quat(quat).apply([0, 0, 1])
+
+
+def _pick_recording():
+    """Down to B, then up with the peg: joints at 500 Hz, peg poses at 30 Hz."""
+    down = minimum_jerk_move(cell.TASK['above_b'], cell.TASK['at_b'], dt=0.002)
+    up = minimum_jerk_move(cell.TASK['at_b'], cell.TASK['above_b'], dt=0.002)
+    t = np.concatenate([down[0], down[0][-1] + 0.002 + up[0]])
+    q = np.concatenate([down[1], up[1]])
+    peg_t = np.arange(0.0, t[-1], 1 / 30)
+    start = cell.CellGeometry().peg_start
+    lifting = peg_t > down[0][-1]
+    qi = np.column_stack([np.interp(peg_t, t, q[:, j]) for j in range(6)])
+    position = np.where(lifting[:, None], _held_tip(qi), start.position)
+    quaternion = np.repeat(np.asarray(start.quaternion)[None], peg_t.size, axis=0)
+    return animation.StateRecording(t, q, peg_t, position, quaternion), down[0][-1]
+
+
+def test_frames_are_sampled_at_the_frame_rate_and_the_peg_is_held_only_while_lifted():
+    recording, t_grasp = _pick_recording()
+    times, q, peg_position, _, held = animation.frame_states(recording, fps=12.0)
+    np.testing.assert_allclose(np.diff(times), 1 / 12.0)
+    assert times[-1] == pytest.approx(recording.duration, abs=1 / 12.0)
+    np.testing.assert_allclose(q[0], cell.TASK['above_b'], atol=1e-9)
+    # Before the arm reaches B the peg stands in B, away from the fingers; lifted, it is in them.
+    assert not held[times < 0.5 * t_grasp].any()
+    assert held[times > t_grasp + 0.3].all()
+
+
+def test_trim_still_drops_the_wait_before_and_after_the_motion():
+    recording, _ = _pick_recording()
+    t = np.concatenate([np.arange(0, 2, 0.002), 2 + recording.t, 2 + recording.t[-1] + np.arange(1, 1000) * 0.002])
+    q = np.concatenate([np.repeat(recording.q[:1], 1000, 0), recording.q, np.repeat(recording.q[-1:], 999, 0)])
+    padded = animation.StateRecording(t, q, recording.peg_t + 2, recording.peg_position, recording.peg_quaternion)
+    trimmed = animation.trim_still(padded, tolerance=1e-6, margin=0.5)
+    assert trimmed.t[0] == 0.0
+    assert trimmed.duration == pytest.approx(recording.duration + 1.0, abs=0.03)
+
+
+def test_recording_round_trip_and_bad_input(tmp_path):
+    recording, _ = _pick_recording()
+    recording.save(tmp_path / 'r.npz')
+    loaded = animation.StateRecording.load(tmp_path / 'r.npz')
+    np.testing.assert_array_equal(loaded.q, recording.q)
+    with pytest.raises(ValueError, match='increase'):
+        animation.StateRecording([0.0, 0.0], np.zeros((2, 6)), [], np.zeros((0, 3)), np.zeros((0, 4)))
+
+
+def test_animation_has_one_frame_per_sample_with_the_caption_and_the_motion(tmp_path):
+    from skillblend_sim import render
+
+    recording, _ = _pick_recording()
+    path = tmp_path / 'run.webp'
+    try:
+        n = animation.render_animation(path, recording, 'pick', width=240, height=180)
+    except render.RenderingUnavailableError as error:
+        pytest.skip(f'no offscreen GL: {error}')
+    frames, durations = animation.read_animation(path)
+    expected = len(animation.frame_states(recording)[0])
+    assert n == len(frames) == expected
+    assert frames[0].shape == (180, 240, 3)
+    assert set(durations) == {round(1000 / animation.FPS)}
+    # The caption: white text on a black box in the top-left corner of every frame.
+    corner = frames[-1][4:26, 4:120]
+    assert (corner.min(axis=2) > 200).sum() > 30 and (corner.max(axis=2) < 30).sum() > 200
+    # The arm moves: the first and the middle frame differ below the caption.
+    first, middle = (f[30:].astype(int) for f in (frames[0], frames[len(frames) // 2]))
+    assert np.abs(first - middle).mean() > 1.0
+    assert not list(tmp_path.glob('*.webp.*')) and not list(tmp_path.glob('tmp*'))
