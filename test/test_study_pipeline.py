@@ -7,6 +7,7 @@ The figures checked here come from the executed runs (joint states measured in s
 import json
 import os
 import pathlib
+import re
 import subprocess
 
 import numpy as np
@@ -14,6 +15,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from skillblend_blend.metrics import compute_metrics
+from skillblend_bringup import animation
 from skillblend_bringup.trajectory_io import load_trajectory
 from skillblend_driver import ur5e
 
@@ -61,6 +63,34 @@ def test_quick_demo_runs_the_pipeline_and_reports_executed_runs(tmp_path):
 
     page = (out / 'index.md').read_text()
     assert '| no_blend' in page and '| full' in page and 'object A moved' in page
+
+    # every picture the study wrote is linked from the page
+    links = set(re.findall(r'!\[[^\]]*\]\(([^)]+)\)', page))
+    pictures = {str(p.relative_to(out)) for folder in ('animations', 'figures', 'plots', 'frames')
+                for p in (out / folder).glob('*.*')}
+    assert pictures <= links, pictures - links
+    # animations of the executed runs, from the states recorded while they ran
+    for entry in (full, plain):
+        if not entry['success']:
+            continue
+        frames, durations = animation.read_animation(out / entry['animation'])
+        assert len(frames) == entry['animation_frames'] >= 50
+        assert set(durations) == {round(1000 / animation.FPS)}
+        states = animation.StateRecording.load(out / entry['states_file'])
+        assert len(frames) == pytest.approx(states.duration * animation.FPS, abs=2)
+        # recorded, not re-simulated: the recorded arm passed where the executed trajectory went
+        te, qe, _ = load_trajectory(out / entry['executed_file'])
+        assert states.duration == pytest.approx(te[-1] - te[0], abs=2.0)
+        gap = np.linalg.norm(states.q[:, None, :] - qe[None, ::25, :], axis=2).min(axis=0)
+        assert gap.max() < 0.02
+        assert states.peg_t.size > 50
+    # the figures: one per skill, the plan's path and junctions, the trade-off scatter
+    figures = {pathlib.Path(f['path']).name for f in results['meta']['figures']}
+    assert {f'skill_{s}.png' for s in ('up_b', 'down_b', 'insert_a', 'extract_a')} <= figures
+    assert {'tcp_path.png', 'junctions.png', 'tradeoff.png'} <= figures
+    assert not results['meta']['figure_notes']
+    assert results['meta']['timings']['rendering'] > 0
+    assert 'rendering' in page
 
     # taught demonstrations are real rosbag2 bags with the recorded topics
     bags = sorted((out / 'data' / 'demos').glob('*/*/metadata.yaml'))

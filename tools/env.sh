@@ -20,6 +20,9 @@ export PATH="$ROOT/install/skillblend_bringup/lib/skillblend_bringup:$ROOT/insta
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export ROS_LOG_DIR="${ROS_LOG_DIR:-$ROOT/build/ros_log}"
+# MuJoCo's GL backend, read once when mujoco is imported: headless EGL for offscreen rendering
+# (tests, report frames and animations). The driver chooses glfw itself for its live viewer
+# (sim.viewer), through skillblend_sim.gl.configure; importing skillblend_sim sets nothing.
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 export PYTHONDONTWRITEBYTECODE=1
 # A parent bootstrapped by ros-wheels-bootstrapper passes its guard on; clear it so the

@@ -3,9 +3,12 @@
 A run's recording (:class:`StateRecording`, ``<name>_states.npz``) holds the joint states and the
 peg poses the sim driver published during the execution (``/joint_states``, ``/sim/peg_pose``),
 on the driver's simulated clock; nothing is simulated again. Frames are sampled from it at
-:data:`FPS` (joints interpolated linearly, the peg's position linearly and its orientation by
-slerp), rendered by :class:`skillblend_sim.render.Renderer` with the experiment's name and the
-time on each frame, and written as one animated WebP (Pillow; every browser plays it inline).
+:data:`FPS` in real time (joints interpolated linearly, the peg's position linearly and its
+orientation by slerp), except that a hold longer than :data:`MAX_HOLD` (the arm still, e.g. while
+the gripper service answers) is fast-forwarded to that length; the caption shows the run's own
+time, marked ``>>`` while it runs fast. Frames are rendered by
+:class:`skillblend_sim.render.Renderer` with the experiment's name and the time on each, and
+written as one animated WebP (Pillow; every browser plays it inline).
 
 The gripper is drawn closed while the peg sits between its fingers (the peg tip within
 :data:`HELD_TOLERANCE` of where a held peg's tip is, from the flange pose), open otherwise: the
@@ -21,14 +24,18 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from skillblend_driver import ur5e
 
-#: Frame rate of the animations [1/s] (the time on the frames is the run's, not sped up).
-FPS = 12.0
+#: Frame rate of the animations [1/s].
+FPS = 10.0
 #: Frame size [px].
-WIDTH, HEIGHT = 480, 360
-#: Offscreen quality: a 1024 px shadow map and no multisampling render a 480 x 360 frame about
-#: twice as fast as MuJoCo's defaults (4096, 4x) under llvmpipe (measured: 0.10 s against 0.23 s).
-SHADOW_SIZE = 1024
+WIDTH, HEIGHT = 400, 300
+#: Offscreen quality: no shadows and no multisampling. Under llvmpipe (software GL, no GPU here)
+#: shadows tripled the time of a frame (measured at 400 x 300 on a loaded machine: 0.46 s with
+#: a 1024 px shadow map, 0.15 s without; MuJoCo's 4096 px default and 4x MSAA cost more still).
 OFFSCREEN_SAMPLES = 0
+#: Holds longer than this [s] are fast-forwarded to this length.
+MAX_HOLD = 1.0
+#: Joint speed [rad/s] below which the arm counts as still (a hold).
+STILL_SPEED = 0.005
 #: Peg tip within this distance [m] of a held peg's tip: drawn held (gripper closed).
 HELD_TOLERANCE = 0.015
 #: WebP quality 0 ... 100 and encoder effort 0 (fastest) ... 6.
@@ -118,7 +125,7 @@ def frame_states(recording, fps=FPS):
     Returns
     -------
     times : ndarray, shape (k,)
-        [s] from the start of the run.
+        Run time of each frame [s] from the start (steps of 1 / ``fps``, longer inside holds).
     q : ndarray, shape (k, 6)
         [rad]
     peg_position : ndarray, shape (k, 3) or None
@@ -128,8 +135,8 @@ def frame_states(recording, fps=FPS):
         The peg is between the fingers (the gripper is drawn closed).
     """
     r = recording
-    times = np.arange(0.0, r.duration + 0.5 / fps, 1.0 / fps)
-    t = r.t[0] + np.minimum(times, r.duration)
+    t = r.t[0] + playback_times(r, fps)
+    times = t - r.t[0]
     q = np.column_stack([np.interp(t, r.t, r.q[:, j]) for j in range(ur5e.DOF)])
     if r.peg_t.size == 0:
         return times, q, None, None, np.zeros(times.size, bool)
@@ -144,6 +151,31 @@ def frame_states(recording, fps=FPS):
     else:
         peg_quaternion = np.repeat(quaternion[:1], times.size, axis=0)
     return times, q, peg_position, peg_quaternion, held_peg(q, peg_position)
+
+
+def playback_times(recording, fps=FPS, max_hold=MAX_HOLD):
+    """Run times [s] (from the start) of the frames: real time, holds longer than ``max_hold`` shortened.
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        Increasing; the last frame is the end of the run.
+    """
+    r = recording
+    dt = np.diff(r.t)
+    still = np.abs(np.diff(r.q, axis=0)).max(axis=1) < STILL_SPEED * dt
+    # Knots of the piecewise-linear map run time -> playback time; a long still run is squeezed.
+    knots_t, knots_p = [0.0], [0.0]
+    edges = np.flatnonzero(np.diff(np.concatenate([[False], still, [False]]).astype(int)))
+    for start, stop in zip(edges[::2], edges[1::2]):
+        a, b = r.t[start] - r.t[0], r.t[stop] - r.t[0]
+        if b - a > max_hold:
+            knots_p += [knots_p[-1] + (a - knots_t[-1]), knots_p[-1] + (a - knots_t[-1]) + max_hold]
+            knots_t += [a, b]
+    knots_p.append(knots_p[-1] + (r.duration - knots_t[-1]))
+    knots_t.append(r.duration)
+    p = np.arange(0.0, knots_p[-1] + 0.5 / fps, 1.0 / fps)
+    return np.minimum(np.interp(p, knots_p, knots_t), r.duration)
 
 
 def held_peg(q, peg_position):
@@ -186,16 +218,16 @@ def render_animation(path, recording, label, geometry=None, fps=FPS, camera='ove
 
     times, q, peg_position, peg_quaternion, held = frame_states(recording, fps)
     model = scene.build_model(geometry)
-    model.vis.quality.shadowsize = SHADOW_SIZE
     model.vis.quality.offsamples = OFFSCREEN_SAMPLES
+    fast = np.diff(times, prepend=-1.0 / fps) > 1.5 / fps
     frames = []
-    with render.Renderer(model, width, height) as renderer:
+    with render.Renderer(model, width, height, shadows=False) as renderer:
         for i, time_s in enumerate(times):
             data = render.state_data(model, q[i], None if peg_position is None else peg_position[i],
                                      None if peg_quaternion is None else peg_quaternion[i],
                                      gripper=0.0 if held[i] else 1.0)
             image = Image.fromarray(renderer.render(data, camera))
-            _caption(image, f'{label}   t = {time_s:5.1f} s')
+            _caption(image, f'{label}   t = {time_s:5.1f} s' + ('  >>' if fast[i] else ''))
             frames.append(image)
             if on_progress is not None and (i + 1) % 100 == 0:
                 on_progress(i + 1, len(times))

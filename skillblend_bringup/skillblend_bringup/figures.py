@@ -115,12 +115,12 @@ def plot_tcp_paths(path, blended, plain, junctions, labels=('blended plan', 'pla
     """
     figure = Figure(figsize=(8, 7))
     ax = figure.add_subplot(projection='3d')
-    for (t, q), times, label, colour, style in zip((blended, plain), junctions, labels, ('tab:blue', 'tab:red'),
-                                                   ('-', '--')):
+    for (t, q), times, label, colour, style, marker in zip((blended, plain), junctions, labels,
+                                                           ('tab:blue', 'tab:red'), ('-', '--'), ('o', 'x')):
         p = _positions(q)
         ax.plot(p[:, 0], p[:, 1], p[:, 2], color=colour, ls=style, lw=1.4, label=label)
         marks = _positions([q[int(np.argmin(np.abs(t - tj)))] for tj in times])
-        ax.scatter(marks[:, 0], marks[:, 1], marks[:, 2], color=colour, s=30, marker='o',
+        ax.scatter(marks[:, 0], marks[:, 1], marks[:, 2], color=colour, s=40, marker=marker,
                    label=f'junctions ({label})')
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
@@ -132,8 +132,7 @@ def plot_tcp_paths(path, blended, plain, junctions, labels=('blended plan', 'pla
     return figure
 
 
-_QUANTITIES = (('position', 'q [rad]'), ('velocity', 'qd [rad/s]'), ('acceleration', 'qdd [rad/s²]'),
-               ('jerk', 'jerk [rad/s³]'))
+_UNITS = ('q [rad]', 'qd [rad/s]', 'qdd [rad/s²]', 'jerk [rad/s³]')
 
 
 def _profiles(t, q):
@@ -169,7 +168,7 @@ def plot_junctions(path, blended, plain, junctions, names=None, window=JUNCTION_
             near = np.abs(tv - centre) <= window
             spans.append(np.ptp(qd[near], axis=0) if near.sum() > 1 else np.zeros(qd.shape[1]))
         joint = int(np.argmax(np.maximum(*spans)))
-        for r, (quantity, unit) in enumerate(_QUANTITIES):
+        for r, unit in enumerate(_UNITS):
             ax = axes[r, c]
             for profiles, centre, label, style in zip(curves, centres, ('blended', 'plain'), ('-', '--')):
                 tx, x = profiles[r]

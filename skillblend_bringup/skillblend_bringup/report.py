@@ -132,13 +132,18 @@ def render_page(results):
                   f"new goals. Task done: {_yes_no(v.get('task_success'))}; duration "
                   f"{_cell(v.get('executed_metrics'), 'duration', '{:.2f}')} s; max tracking error "
                   f"{_cell(v, 'max_tracking_error', '{:.4f}')} rad. {v.get('note', '')}", '']
-    figures = [(e['name'], e['plot']) for e in entries if e.get('plot')]
-    if figures or meta.get('summary_plot'):
-        lines += ['## Figures', '']
-        if meta.get('summary_plot'):
-            lines += [f"![summary]({meta['summary_plot']})", '']
-        for name, path in figures:
-            lines += [f'### {name}', '', f'![{name}: joint velocity and acceleration]({path})', '']
+    lines += _animations(entries)
+    lines += ['## Figures', '']
+    for figure in meta.get('figures') or []:
+        lines += [f"### {figure['title']}", '', f"![{figure['title']}]({figure['path']})", '']
+    lines += [note for n in meta.get('figure_notes') or [] for note in (n, '')]
+    if meta.get('summary_plot'):
+        lines += ['### executed runs: duration, peak acceleration, RMS jerk', '', f"![summary]({meta['summary_plot']})",
+                  '']
+    for e in entries:
+        if e.get('plot'):
+            lines += [f"### {e['name']}: joint velocity and acceleration", '',
+                      f"![{e['name']}: joint velocity and acceleration]({e['plot']})", '']
     if meta.get('frames'):
         lines += ['## The cell', ''] + [f'![{pathlib.Path(f).stem}]({f})' for f in meta['frames']] + ['']
     elif meta.get('frames_note'):
@@ -153,6 +158,23 @@ def render_page(results):
         lines += ['', 'Wall-clock time per phase [s]: '
                   + ', '.join(f'{k} {v:.1f}' for k, v in meta['timings'].items()) + '.']
     return '\n'.join(lines) + '\n'
+
+
+def _animations(entries):
+    """The animations section: each animated run, or why its animation is missing."""
+    shown = [e for e in entries if e.get('animation') or e.get('animation_note')]
+    if not shown:
+        return []
+    lines = ['## Animations', '',
+             'Rendered offscreen after the runs from the states the sim driver published while each run '
+             'executed (joint states and the peg pose), not simulated again; real time.', '']
+    for e in shown:
+        if e.get('animation'):
+            lines += [f"### {e['name']}", '', f"![{e['name']}: animation of the executed run]({e['animation']})", '',
+                      f"{e.get('animation_frames', '?')} frames: [{e['animation']}]({e['animation']})", '']
+        else:
+            lines += [f"### {e['name']}", '', e['animation_note'], '']
+    return lines
 
 
 def write_summary_plot(out, entries):

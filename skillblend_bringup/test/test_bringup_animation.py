@@ -81,3 +81,21 @@ def test_animation_has_one_frame_per_sample_with_the_caption_and_the_motion(tmp_
     first, middle = (f[30:].astype(int) for f in (frames[0], frames[len(frames) // 2]))
     assert np.abs(first - middle).mean() > 1.0
     assert not list(tmp_path.glob('*.webp.*')) and not list(tmp_path.glob('tmp*'))
+
+
+def test_a_long_hold_is_fast_forwarded_and_a_short_one_plays_in_real_time():
+    move = minimum_jerk_move(cell.TASK['above_b'], cell.TASK['at_b'], dt=0.01)
+    hold = np.arange(1, 501) * 0.01  # 5 s still at B
+    t = np.concatenate([move[0], move[0][-1] + hold, move[0][-1] + 5.0 + 0.01 + move[0]])
+    q = np.concatenate([move[1], np.repeat(move[1][-1:], hold.size, 0), move[1][::-1]])
+    recording = animation.StateRecording(t, q, [], np.zeros((0, 3)), np.zeros((0, 4)))
+    times = animation.playback_times(recording, fps=10.0)
+    moving = 2 * move[0][-1]
+    # real time while moving, the 5 s hold shown as MAX_HOLD
+    assert len(times) == pytest.approx((moving + animation.MAX_HOLD) * 10.0, abs=2)
+    steps = np.diff(times)
+    assert steps.max() > 0.3 and np.isclose(steps, 0.1).sum() >= 0.9 * moving * 10.0
+    assert times[-1] == pytest.approx(recording.duration)
+    short = animation.StateRecording(t[t < move[0][-1] + 0.5], q[t < move[0][-1] + 0.5], [], np.zeros((0, 3)),
+                                     np.zeros((0, 4)))
+    np.testing.assert_allclose(np.diff(animation.playback_times(short, fps=10.0))[:-1], 0.1, atol=1e-9)

@@ -1,5 +1,6 @@
 """Task files, the experiment matrix, results.json and the report page."""
 import json
+import re
 
 import numpy as np
 import pytest
@@ -102,3 +103,22 @@ def test_report_refuses_a_missing_or_malformed_results_file(tmp_path):
     (tmp_path / 'results.json').write_text('[1, 2]')
     with pytest.raises(ValueError, match='experiments'):
         report.write_report(tmp_path)
+
+
+def test_report_links_every_animation_and_figure_and_says_why_one_is_missing(tmp_path):
+    results = {'meta': {'figures': [{'title': 'flange path', 'path': 'figures/tcp_path.png'},
+                                    {'title': 'up_b: demos', 'path': 'figures/skill_up_b.png'}],
+                        'figure_notes': ['The plan figures were not drawn: because'],
+                        'timings': {'experiments': 100.0, 'rendering': 42.5}},
+               'experiments': [{'name': 'no_blend', 'method_b': 'dmp', 'method_a': 'dmp', 'success': False,
+                                'animation_note': 'No animation: the run was not executed, so no states were kept.'},
+                               {'name': 'full', 'method_b': 'gmr', 'method_a': 'gmr', 'success': True,
+                                'animation': 'animations/full.webp', 'animation_frames': 430}]}
+    report.write_results(tmp_path, results)
+    page = report.write_report(tmp_path).read_text()
+    links = re.findall(r'!\[[^\]]*\]\(([^)]+)\)', page)
+    assert {'animations/full.webp', 'figures/tcp_path.png', 'figures/skill_up_b.png'} <= set(links)
+    assert '## Animations' in page and '430 frames' in page
+    assert 'No animation: the run was not executed' in page
+    assert 'The plan figures were not drawn: because' in page
+    assert 'rendering 42.5' in page

@@ -28,6 +28,8 @@ class Renderer:
         A model from :func:`skillblend_sim.scene.build_model`.
     width, height : int
         Image size [px] (at most the model's offscreen buffer, 1280 x 960).
+    shadows : bool
+        Draw shadows and reflections (under software GL they cost about two thirds of a frame).
 
     Raises
     ------
@@ -35,8 +37,9 @@ class Renderer:
         If no GL context can be created.
     """
 
-    def __init__(self, model, width=640, height=480):
+    def __init__(self, model, width=640, height=480, shadows=True):
         self._model = model
+        self._shadows = bool(shadows)
         if gl.problem():
             raise RenderingUnavailableError(f'offscreen rendering is not available: {gl.problem()}')
         try:
@@ -57,6 +60,9 @@ class Renderer:
             raise ValueError(f'unknown camera {camera!r}; the cell has {scene.CAMERAS}')
         mujoco.mj_forward(self._model, data)
         self._renderer.update_scene(data, camera=camera)
+        if not self._shadows:
+            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         return self._renderer.render().copy()
 
     def save_png(self, path, data, camera='overview'):
