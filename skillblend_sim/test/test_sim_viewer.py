@@ -142,3 +142,27 @@ def test_the_driver_runs_on_without_a_display_and_says_so_once(launch_node, ros_
     log = driver.output()
     assert log.count('no live viewer') == 1, log
     assert 'no display' in log
+
+
+@pytest.mark.integration
+def test_the_driver_with_sim_viewer_shows_the_running_cell_on_a_display(xvfb, launch_node, ros_node):
+    from sensor_msgs.msg import JointState
+
+    display, screen = xvfb
+    states = []
+    ros_node.create_subscription(JointState, '/joint_states', states.append, 100)
+    # tools/env.sh exports MUJOCO_GL=egl: the driver itself must switch to glfw for the window.
+    driver = launch_node('skillblend_driver', 'driver', {'sim.viewer': True, 'sim.real_time': True},
+                         env={'DISPLAY': display, 'MUJOCO_GL': 'egl'})
+    assert wait_for(lambda: len(states) > 50, ros_node, 60.0), driver.output()
+    deadline = time.monotonic() + 60.0
+    image = read_xwd_screen(screen)
+    while image.std() < 20 and time.monotonic() < deadline:
+        wait_for(lambda: False, ros_node, 0.5)
+        image = read_xwd_screen(screen)
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 200 and image.std() > 20, driver.output()
+    assert 'no live viewer' not in driver.output()
+    # and it runs on: states keep coming (the viewer's sync does not stall the control loop)
+    count = len(states)
+    assert wait_for(lambda: len(states) > count + 200, ros_node, 30.0)
+    # teardown (launch_node) stops it with SIGINT and requires exit code 0 without a traceback
