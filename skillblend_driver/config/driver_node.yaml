@@ -55,3 +55,5 @@ driver:
       seed: 0                   # [-] F/T noise seed
       speed_slider: 1.0         # [-] the simulated pendant's speed slider, 0 ... 1
       protective_stop_force: 150.0  # [N] contact force that raises a protective stop; 0 = never
+      viewer: false             # MuJoCo's interactive viewer on the cell (needs a display; without one
+                                #   the driver says so once and runs on)

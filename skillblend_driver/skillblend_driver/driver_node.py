@@ -13,6 +13,7 @@ import sys
 import time
 
 import numpy as np
+import rclpy.logging
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -80,6 +81,8 @@ PARAMETERS = (
     ('sim.speed_slider', 1.0, 'the simulated pendant\'s speed slider, 0 ... 1', True),
     ('sim.protective_stop_force', 150.0, 'contact force that raises a simulated protective stop [N]; 0 = never',
      False),
+    ('sim.viewer', False, 'open MuJoCo\'s interactive viewer on the cell (needs a display; without one the '
+     'driver says so once and runs on)', False),
 )
 OBJECT_TOPICS = {'peg': '/sim/peg_pose', 'object_a': '/sim/object_a_pose', 'object_b': '/sim/object_b_pose'}
 
@@ -88,15 +91,22 @@ def _make_backend(p):
     """The backend named by the parameters ``p``; SystemExit with the reason when impossible."""
     if p['backend'] == 'sim':
         try:
+            # MuJoCo takes its GL backend from MUJOCO_GL when first imported: the viewer's window
+            # needs glfw; otherwise keep the environment's (tools/env.sh: egl).
+            importlib.import_module('skillblend_sim.gl').configure('glfw' if p['sim.viewer'] else None)
             module = importlib.import_module('skillblend_sim.sim_backend')
         except ImportError as exc:
             raise SystemExit(f'backend "sim" needs the skillblend_sim package: {exc}') from exc
         try:
-            return module.SimBackend(real_time=p['sim.real_time'], object_a_offset=p['sim.object_a_offset'],
-                                     ft_noise=p['sim.ft_noise'], seed=p['sim.seed'],
-                                     stop_deceleration=p['stop_deceleration'], tcp_offset=p['tcp_offset'],
-                                     protective_stop_force=p['sim.protective_stop_force'],
-                                     speed_slider=p['sim.speed_slider'])
+            backend = module.SimBackend(real_time=p['sim.real_time'], object_a_offset=p['sim.object_a_offset'],
+                                        ft_noise=p['sim.ft_noise'], seed=p['sim.seed'],
+                                        stop_deceleration=p['stop_deceleration'], tcp_offset=p['tcp_offset'],
+                                        protective_stop_force=p['sim.protective_stop_force'],
+                                        speed_slider=p['sim.speed_slider'], viewer=p['sim.viewer'])
+            if backend.viewer_problem:
+                rclpy.logging.get_logger('driver').warning(
+                    f'sim.viewer: no live viewer: {backend.viewer_problem}; the simulation runs on without it')
+            return backend
         except ValueError as exc:
             raise SystemExit(f'driver: bad sim parameters: {exc}') from exc
     if p['backend'] == 'rtde':

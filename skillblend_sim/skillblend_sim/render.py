@@ -1,10 +1,10 @@
 """Offscreen rendering of the cell to PNG, for reports.
 
-Uses MuJoCo's offscreen renderer with ``MUJOCO_GL=egl`` (the package's default, set on import of
-``skillblend_sim``; headless; needs the system libraries ``libegl1`` and ``libgl1-mesa-dri``).
-Where no GL context can be made, :class:`Renderer` raises
+Uses MuJoCo's offscreen renderer with ``MUJOCO_GL=egl`` (headless; needs the system libraries
+``libegl1`` and ``libgl1-mesa-dri``); a program chooses that before importing this module with
+:func:`skillblend_sim.gl.configure`. Where no GL context can be made, :class:`Renderer` raises
 :class:`RenderingUnavailableError` with the reason, so callers can skip frames instead of crashing.
-PNG files are written by matplotlib (Agg), atomically (temp file + rename).
+PNG files are written by Pillow, atomically (temp file + rename).
 """
 import os
 import tempfile
@@ -12,8 +12,7 @@ import tempfile
 import mujoco
 import numpy as np
 
-import skillblend_sim
-from skillblend_sim import scene
+from skillblend_sim import gl, scene
 
 
 class RenderingUnavailableError(RuntimeError):
@@ -29,6 +28,8 @@ class Renderer:
         A model from :func:`skillblend_sim.scene.build_model`.
     width, height : int
         Image size [px] (at most the model's offscreen buffer, 1280 x 960).
+    shadows : bool
+        Draw shadows and reflections (under software GL they cost about two thirds of a frame).
 
     Raises
     ------
@@ -36,10 +37,11 @@ class Renderer:
         If no GL context can be created.
     """
 
-    def __init__(self, model, width=640, height=480):
+    def __init__(self, model, width=640, height=480, shadows=True):
         self._model = model
-        if skillblend_sim.GL_PROBLEM:
-            raise RenderingUnavailableError(f'offscreen rendering is not available: {skillblend_sim.GL_PROBLEM}')
+        self._shadows = bool(shadows)
+        if gl.problem():
+            raise RenderingUnavailableError(f'offscreen rendering is not available: {gl.problem()}')
         try:
             self._renderer = mujoco.Renderer(model, height=height, width=width)
         except Exception as error:  # mujoco raises plain Exceptions from the GL layer
@@ -58,6 +60,9 @@ class Renderer:
             raise ValueError(f'unknown camera {camera!r}; the cell has {scene.CAMERAS}')
         mujoco.mj_forward(self._model, data)
         self._renderer.update_scene(data, camera=camera)
+        if not self._shadows:
+            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         return self._renderer.render().copy()
 
     def save_png(self, path, data, camera='overview'):
@@ -79,16 +84,14 @@ class Renderer:
 
 def write_png(path, image):
     """Write an RGB image (shape (h, w, 3), uint8) to ``path`` via a temp file and rename."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.image
+    from PIL import Image
 
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(suffix='.png', dir=directory)
     os.close(fd)
     try:
-        matplotlib.image.imsave(tmp, np.asarray(image, dtype=np.uint8), format='png')
+        Image.fromarray(np.asarray(image, dtype=np.uint8)).save(tmp, format='PNG')
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)

@@ -41,6 +41,7 @@ from skillblend_driver import ur5e
 from skillblend_driver.robot_interface import CommandRefusedError, RobotBackend, RobotState, check_setpoint_step
 from skillblend_sim import cell, scene
 from skillblend_sim.controller_faults import ControllerFaults
+from skillblend_sim.viewer import open_viewer
 
 #: The 2F-85 driver joint travels 0 (open) ... 0.8 rad (closed); its actuator takes 0 ... 255.
 _GRIPPER_TRAVEL = 0.8
@@ -77,11 +78,13 @@ class SimBackend(RobotBackend):
         Contact force [N] that raises a protective stop; 0 = never.
     speed_slider : float
         The pendant's speed slider, 0 ... 1.
+    viewer : bool
+        Open the live viewer (:mod:`skillblend_sim.viewer`); :attr:`viewer_problem` says why not.
     """
 
     def __init__(self, *, real_time=False, object_a_offset=(0.0, 0.0, 0.0), seed=0, ft_noise=0.0,
                  q0=None, stop_deceleration=DEFAULT_STOP_DECELERATION, tcp_offset=(0.0,) * 6,
-                 protective_stop_force=DEFAULT_PROTECTIVE_STOP_FORCE, speed_slider=1.0):
+                 protective_stop_force=DEFAULT_PROTECTIVE_STOP_FORCE, speed_slider=1.0, viewer=False):
         if not 0 < stop_deceleration < np.inf:
             raise ValueError(f'stop_deceleration must be a positive finite number, got {stop_deceleration}')
         tcp_offset = np.asarray(tcp_offset, dtype=float)
@@ -125,6 +128,7 @@ class SimBackend(RobotBackend):
         self._real_time = bool(real_time)
         self._connected = False
         self.reset(q0)
+        self.viewer, self.viewer_problem = open_viewer(m, self.data, self._flange) if viewer else (None, None)
 
     # Options ----------------------------------------------------------------------------------
     @property
@@ -215,6 +219,8 @@ class SimBackend(RobotBackend):
         if self._connected:
             self.stop()
         self._connected = False
+        if self.viewer is not None:
+            self.viewer.close()
 
     def tcp_pose(self):
         """TCP position [m], shape (3,), and quaternion (x, y, z, w) in the base frame."""
@@ -382,6 +388,8 @@ class SimBackend(RobotBackend):
                 self.faults.set('protective_stop', True, f'contact force {force:.0f} N > '
                                                         f'{self.protective_stop_force:.0f} N')
                 self.stop()
+        if self.viewer is not None:
+            self.viewer.sync(d, self._external[:3])
         if self._real_time:
             now = time.monotonic()
             if self._deadline is None or now - self._deadline > 10 * self.period:
