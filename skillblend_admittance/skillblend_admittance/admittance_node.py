@@ -19,7 +19,6 @@ import threading
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
@@ -29,52 +28,68 @@ from skillblend_admittance.admittance import AdmittanceParams
 from skillblend_admittance.ft_filter import FtFilter, FtFilterParams
 from skillblend_driver import conversions
 from skillblend_driver.node_main import spin_node
+from skillblend_driver.node_parameters import declare
+from skillblend_driver.parameter_spec import Param
 
-# (parameter, default, description); the group prefix picks the params dataclass.
+# Defaults come from the cores' dataclasses; the group prefix picks the dataclass.
+_A, _F = AdmittanceParams(), FtFilterParams()
+
+
+def _list(values):
+    return [float(v) for v in values]
+
+
 PARAMETERS = (
-    ('admittance.stiffness_p', 10.0, 'K_p [N/m]'),
-    ('admittance.damping_p', 25.0, 'D_p [N s/m]'),
-    ('admittance.rise_time_p', 1.0, 't_r [s]; M_p = K_p t_r^2 [kg]'),
-    ('admittance.stiffness_o', 0.1, 'K_o [N m/rad]'),
-    ('admittance.damping_o', 0.5, 'D_o [N m s/rad]'),
-    ('admittance.rise_time_o', 0.9, 't_r [s]; M_o = K_o t_r^2 [kg m^2]'),
-    ('admittance.use_spring', False, 'spring terms on (false = free hand-guiding)'),
-    ('safety.max_linear_speed', 0.25, 'cap on the commanded linear speed [m/s]'),
-    ('safety.max_angular_speed', 0.8, 'cap on the commanded angular speed [rad/s]'),
-    ('safety.force_limit', 150.0, 'raw force norm that disables admittance and stops [N]'),
-    ('safety.torque_limit', 15.0, 'raw torque norm that disables admittance and stops [N m]'),
-    ('safety.workspace_min', [-0.9, -0.9, -0.1], 'workspace box lower corner, base frame [m] (flange and tool tip)'),
-    ('safety.workspace_max', [0.9, 0.9, 1.0], 'workspace box upper corner, base frame [m] (flange and tool tip)'),
-    ('safety.workspace_deceleration', 0.4, 'braking towards the box faces so as to stop at them [m/s^2] '
-                                           '(at most the driver\'s twist.acceleration)'),
-    ('safety.tcp_offset', [0.0, 0.0, 0.236], 'tool tip in the frame of /tcp_pose [m]: the peg tip, 0.236 m along the '
-                                             'flange z; [0, 0, 0] if the driver\'s tcp_offset is already the tip'),
-    ('filter.dead_band_force', 2.5, 'dead band d on forces [N]'),
-    ('filter.dead_band_torque', 0.05, 'dead band d on torques [N m]'),
-    ('filter.log_gain_force', 10.0, 'log law gain k on forces [N]'),
-    ('filter.log_scale_force', 10.0, 'log law scale s on forces [N]'),
-    ('filter.log_gain_torque', 0.5, 'log law gain k on torques [N m]'),
-    ('filter.log_scale_torque', 0.5, 'log law scale s on torques [N m]'),
-    ('filter.lowpass_cutoff', 0.0, 'first-order low-pass cutoff [Hz], 0 = off'),
-    ('filter.tool_mass', 0.0, 'tool mass for gravity compensation [kg]'),
-    ('filter.tool_cog', [0.0, 0.0, 0.0], 'tool centre of gravity in the flange frame [m]'),
-    ('control.dt', 0.002, 'integration step per /wrench message [s] (the driver publishes once per control '
-                          'period, also in a sim slower than real time); 0 = measured receive intervals'),
-    ('control.max_dt', 0.02, 'longest integration step [s] with measured intervals; longer gaps are clamped'),
-    ('control.pose_timeout', 0.5, 'enable needs /wrench and /tcp_pose newer than this [s]'),
-    ('control.enable_twist_service', '/driver/enable_twist',
-     'std_srvs/SetBool the driver obeys /cmd_twist by; \'\' = no handshake (a consumer without a gate)'),
-    ('control.enable_twist_timeout', 2.0, 'how long enable waits for that service to appear and answer [s]'),
+    Param('admittance.stiffness_p', _A.stiffness_p, 'K_p [N/m]', (0.0, 1e5)),
+    Param('admittance.damping_p', _A.damping_p, 'D_p [N s/m]', (1e-3, 1e5)),
+    Param('admittance.rise_time_p', _A.rise_time_p, 't_r [s]; M_p = K_p t_r^2 [kg]', (1e-3, 100.0)),
+    Param('admittance.stiffness_o', _A.stiffness_o, 'K_o [N m/rad]', (0.0, 1e4)),
+    Param('admittance.damping_o', _A.damping_o, 'D_o [N m s/rad]', (1e-4, 1e4)),
+    Param('admittance.rise_time_o', _A.rise_time_o, 't_r [s]; M_o = K_o t_r^2 [kg m^2]', (1e-3, 100.0)),
+    Param('admittance.use_spring', _A.use_spring, 'spring terms on (false = free hand-guiding)'),
+    Param('safety.max_linear_speed', _A.max_linear_speed, 'cap on the commanded linear speed [m/s]', (0.0, 1.0)),
+    Param('safety.max_angular_speed', _A.max_angular_speed, 'cap on the commanded angular speed [rad/s]',
+          (0.0, 3.0)),
+    Param('safety.force_limit', _A.force_limit, 'raw force norm that disables admittance and stops [N]',
+          (1.0, 1000.0)),
+    Param('safety.torque_limit', _A.torque_limit, 'raw torque norm that disables admittance and stops [N m]',
+          (0.1, 100.0)),
+    Param('safety.workspace_min', _list(_A.workspace_min),
+          'workspace box lower corner, base frame [m] (flange and tool tip)', (-2.0, 2.0), length=3),
+    Param('safety.workspace_max', _list(_A.workspace_max),
+          'workspace box upper corner, base frame [m] (flange and tool tip)', (-2.0, 2.0), length=3),
+    Param('safety.workspace_deceleration', _A.workspace_deceleration,
+          "braking towards the box faces so as to stop at them [m/s^2] (at most the driver's twist.acceleration)",
+          (1e-3, 10.0)),
+    Param('safety.tcp_offset', _list(_A.tcp_offset),
+          "tool tip in the frame of /tcp_pose [m]: the peg tip, 0.236 m along the flange z; [0, 0, 0] if the "
+          "driver's tcp_offset is already the tip", (-1.0, 1.0), length=3),
+    Param('filter.dead_band_force', _F.dead_band_force, 'dead band d on forces [N]', (0.0, 100.0)),
+    Param('filter.dead_band_torque', _F.dead_band_torque, 'dead band d on torques [N m]', (0.0, 10.0)),
+    Param('filter.log_gain_force', _F.log_gain_force, 'log law gain k on forces [N]', (1e-3, 1000.0)),
+    Param('filter.log_scale_force', _F.log_scale_force, 'log law scale s on forces [N]', (1e-3, 1000.0)),
+    Param('filter.log_gain_torque', _F.log_gain_torque, 'log law gain k on torques [N m]', (1e-4, 100.0)),
+    Param('filter.log_scale_torque', _F.log_scale_torque, 'log law scale s on torques [N m]', (1e-4, 100.0)),
+    Param('filter.lowpass_cutoff', _F.lowpass_cutoff, 'first-order low-pass cutoff [Hz], 0 = off', (0.0, 250.0)),
+    Param('filter.tool_mass', _F.tool_mass, 'tool mass for gravity compensation [kg]', (0.0, 20.0)),
+    Param('filter.tool_cog', _list(_F.tool_cog), 'tool centre of gravity in the flange frame [m]', (-1.0, 1.0),
+          length=3),
+    Param('control.dt', 0.002, 'integration step per /wrench message [s] (the driver publishes once per control '
+          'period, also in a sim slower than real time); 0 = measured receive intervals', (0.0, 0.1)),
+    Param('control.max_dt', 0.02, 'longest integration step [s] with measured intervals; longer gaps are clamped',
+          (1e-4, 1.0)),
+    Param('control.pose_timeout', 0.5, 'enable needs /wrench and /tcp_pose newer than this [s]', (0.01, 60.0)),
+    Param('control.enable_twist_service', '/driver/enable_twist',
+          "std_srvs/SetBool the driver obeys /cmd_twist by; '' = no handshake (a consumer without a gate)"),
+    Param('control.enable_twist_timeout', 2.0, 'how long enable waits for that service to appear and answer [s]',
+          (0.01, 60.0)),
 )
 
 
 class AdmittanceNode(Node):
     def __init__(self):
         super().__init__('admittance')
-        values = {}
-        for name, default, description in PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(description=description))
-            values[name] = self.get_parameter(name).value
+        values = declare(self, PARAMETERS)
         group = {'admittance': {}, 'safety': {}, 'filter': {}, 'control': {}}
         for name, value in values.items():
             prefix, key = name.split('.', 1)

@@ -13,13 +13,14 @@ import pathlib
 import threading
 
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from skillblend_admittance import bag_recorder
 from skillblend_driver.node_main import spin_node
+from skillblend_driver.node_parameters import declare
+from skillblend_driver.parameter_spec import Param
 from skillblend_msgs.srv import StartRecording, StopRecording
 
 MSG_CLASSES = {
@@ -30,35 +31,29 @@ MSG_CLASSES = {
 }
 
 
+_TOPICS = tuple(t for t, _ in bag_recorder.DEMO_TOPICS)
+PARAMETERS = (
+    Param('data_dir', 'demos', 'folder the demo bags go to, as <data_dir>/<skill>/<demo_id>/ (created if missing)'),
+    Param('storage', 'mcap', 'rosbag2 storage of the bags', choices=tuple(sorted(bag_recorder.STORAGES))),
+    Param('roll_period', 1.0, 'a finished storage file is written this often [s] (at most this much is lost on a '
+          'kill)', (0.01, 60.0)),
+    Param('qos.depth', 2000, 'subscription queue depth [messages]', (1, 1_000_000)),
+    Param('qos.reliable', True, 'reliable subscriptions (false: best effort, matches any publisher)'),
+    Param('topics', list(_TOPICS), 'topics to record, a subset of the demo topics (empty = all)', choices=_TOPICS),
+)
+
+
 class RecorderNode(Node):
     def __init__(self):
         super().__init__('recorder')
-        self.declare_parameter('data_dir', 'demos', ParameterDescriptor(
-            description='folder the demo bags go to, as <data_dir>/<skill>/<demo_id>/ (created if missing)'))
-        self.declare_parameter('storage', 'mcap', ParameterDescriptor(description='"mcap" or "sqlite3"'))
-        self.declare_parameter('roll_period', 1.0, ParameterDescriptor(
-            description='[s] a finished storage file is written this often (at most this much is lost on a kill)'))
-        self.declare_parameter('qos.depth', 2000, ParameterDescriptor(
-            description='subscription queue depth [messages]'))
-        self.declare_parameter('qos.reliable', True, ParameterDescriptor(
-            description='reliable subscriptions (false: best effort, matches any publisher)'))
-        self.declare_parameter('topics', [t for t, _ in bag_recorder.DEMO_TOPICS], ParameterDescriptor(
-            description='topics to record (a subset of the demo topics)'))
-        self.data_dir = pathlib.Path(self.get_parameter('data_dir').value).expanduser()
-        self.storage = self.get_parameter('storage').value
-        if self.storage not in bag_recorder.STORAGES:
-            raise ValueError(f'parameter storage={self.storage!r}: use one of {sorted(bag_recorder.STORAGES)}')
-        self.roll_period = float(self.get_parameter('roll_period').value)
-        if not self.roll_period > 0.0:
-            raise ValueError(f'parameter roll_period must be positive, got {self.roll_period}')
+        p = declare(self, PARAMETERS)
+        self.data_dir = pathlib.Path(p['data_dir']).expanduser()
+        self.storage = p['storage']
+        self.roll_period = p['roll_period']
         known = dict(bag_recorder.DEMO_TOPICS)
-        chosen = self.get_parameter('topics').value or [t for t, _ in bag_recorder.DEMO_TOPICS]
-        unknown = [t for t in chosen if t not in known]
-        if unknown:
-            raise ValueError(f'parameter topics: {unknown} are not demo topics {sorted(known)}')
-        self.topics = [(t, known[t]) for t in chosen]
-        self.qos = QoSProfile(depth=int(self.get_parameter('qos.depth').value))
-        if not self.get_parameter('qos.reliable').value:
+        self.topics = [(t, known[t]) for t in (p['topics'] or known)]
+        self.qos = QoSProfile(depth=p['qos.depth'])
+        if not p['qos.reliable']:
             self.qos.reliability = ReliabilityPolicy.BEST_EFFORT
         self.data_dir.mkdir(parents=True, exist_ok=True)
 

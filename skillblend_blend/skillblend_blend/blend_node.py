@@ -8,14 +8,20 @@ import threading
 import time
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
 from skillblend_blend.joins import DEFAULT_PATH_TOLERANCE
 from skillblend_blend.metrics import SMOOTHNESS_RATE, compute_metrics
-from skillblend_blend.sequencer import SequenceError, SequenceOptions, SkillTrajectory, sequence
+from skillblend_blend.sequencer import (
+    DEFAULT_BLEND_WINDOW,
+    JOINS,
+    SequenceError,
+    SequenceOptions,
+    SkillTrajectory,
+    sequence,
+)
 from skillblend_blend.time_parameterization import (
     DEFAULT_ACCELERATION_SCALE,
     DEFAULT_JERK_SCALE,
@@ -23,6 +29,8 @@ from skillblend_blend.time_parameterization import (
 )
 from skillblend_driver.conversions import arrays_to_joint_trajectory, joint_trajectory_to_arrays
 from skillblend_driver.node_main import spin_node
+from skillblend_driver.node_parameters import declare
+from skillblend_driver.parameter_spec import Param
 from skillblend_msgs.action import ExecuteTrajectory
 from skillblend_msgs.msg import TrajectoryMetrics
 from skillblend_msgs.srv import GenerateSkill, SequenceSkills, SetGripper
@@ -32,45 +40,52 @@ class _Failure(Exception):  # noqa: N818 - a control-flow signal, not an error t
     """A request that cannot be served; the message goes to the response."""
 
 
+_OPTIONS = SequenceOptions()
+PARAMETERS = (
+    Param('dt', 0.002, 'sample period of generation (asked of /lfd/generate_skill), planning, the limit checks '
+          'and execution [s]', (1e-4, 0.1)),
+    Param('trajectory_dt', 0.01, 'time between the points of the returned trajectory [s], a multiple of dt (each '
+          'with positions, velocities, accelerations, which the driver interpolates); 0 = every dt sample',
+          (0.0, 1.0)),
+    Param('defaults.blend_window', DEFAULT_BLEND_WINDOW,
+          'samples replaced each side of a junction [1] (BlendOptions 0 = this)', (1, 10_000)),
+    Param('defaults.velocity_scale', DEFAULT_VELOCITY_SCALE, 'fraction of the UR5e joint velocity limits [1]',
+          (1e-3, 1.0)),
+    Param('defaults.acceleration_scale', DEFAULT_ACCELERATION_SCALE,
+          'fraction of the UR5e joint acceleration limits [1]', (1e-3, 1.0)),
+    Param('defaults.jerk_scale', DEFAULT_JERK_SCALE, 'fraction of the UR5e joint jerk limits [1]', (1e-4, 1.0)),
+    Param('join', _OPTIONS.join, "junction method: 'jerk_limited' (C2, Ruckig) or 'lspb' (the reference "
+          "study's LSPB + QP, C1)", choices=JOINS),
+    Param('path_tolerance', DEFAULT_PATH_TOLERANCE, 'how far a join may leave the skill samples it replaces [rad]',
+          (0.0, 1.0)),
+    Param('lspb.max_gap', _OPTIONS.lspb_max_gap,
+          'largest joint gap an LSPB bridges; larger gaps get a QP transition [rad]', (0.0, 10.0)),
+    Param('gmr.window', _OPTIONS.gmr_window, 'samples a GMR skill may bend toward its neighbour [1]', (1, 100_000)),
+    Param('gmr.confidence', _OPTIONS.gmr_confidence,
+          'probability of the GMR band a bent sample stays in (chi-square, 1 dof: along the move) [1]', (0.5, 0.9999)),
+    Param('qp.solver', _OPTIONS.qp_solver, 'qpsolvers solver: clarabel (measured fastest) or osqp',
+          choices=('clarabel', 'osqp')),
+    Param('qp.knot_dt', _OPTIONS.qp_knot_dt, 'QP knot spacing, a multiple of dt [s]', (1e-3, 1.0)),
+    Param('timeouts.service_wait', 10.0, 'wait for a server (lfd, driver) to appear [s]', (0.1, 600.0)),
+    Param('timeouts.generate', 20.0, 'one /lfd/generate_skill call [s]', (0.1, 3600.0)),
+    Param('timeouts.execute', 600.0, 'one /driver/execute_trajectory goal [s]', (1.0, 86_400.0)),
+    Param('timeouts.gripper', 10.0, 'one /driver/set_gripper call [s]', (0.1, 600.0)),
+)
+
+
 class BlendNode(Node):
     def __init__(self):
         super().__init__('blend')
 
-        def declare(name, value, description):
-            return self.declare_parameter(name, value, ParameterDescriptor(description=description)).value
-
-        self.dt = declare('dt', 0.002, 'sample period of generation, planning, checks and execution [s]')
-        self.trajectory_dt = declare('trajectory_dt', 0.01,
-                                     'time between the points of the returned trajectory [s], a multiple of dt '
-                                     '(each with positions, velocities, accelerations, which the driver '
-                                     'interpolates); 0 = every dt sample')
-        if not (0.0 < self.dt <= 0.1 and 0.0 <= self.trajectory_dt <= 1.0):
-            raise SystemExit(f'blend: dt must be in (0, 0.1] s and trajectory_dt in [0, 1] s, got '
-                             f'{self.dt} and {self.trajectory_dt}')
-        self.defaults = {
-            'blend_window': declare('defaults.blend_window', 20, 'samples replaced each side of a junction [1]'),
-            'velocity_scale': declare('defaults.velocity_scale', DEFAULT_VELOCITY_SCALE,
-                                      'fraction of the UR5e velocity limits [1]'),
-            'acceleration_scale': declare('defaults.acceleration_scale', DEFAULT_ACCELERATION_SCALE,
-                                          'fraction of the UR5e acceleration limits [1]'),
-            'jerk_scale': declare('defaults.jerk_scale', DEFAULT_JERK_SCALE, 'fraction of the UR5e jerk limits [1]'),
-        }
-        self.extra = {
-            'join': declare('join', 'jerk_limited', "junction method: 'jerk_limited' (C2, Ruckig) or 'lspb' "
-                                                   "(the reference study's LSPB + QP, C1)"),
-            'path_tolerance': declare('path_tolerance', DEFAULT_PATH_TOLERANCE,
-                                      'how far a join may leave the samples it replaces [rad]'),
-            'lspb_max_gap': declare('lspb.max_gap', 0.15, 'largest joint gap an LSPB bridges, else QP [rad]'),
-            'gmr_window': declare('gmr.window', 150, 'samples a GMR skill may bend at a junction [1]'),
-            'gmr_confidence': declare('gmr.confidence', 0.95, 'probability of the GMR band a bent sample stays in '
-                                                            '(chi-square, 1 dof: along the move) [1]'),
-            'qp_solver': declare('qp.solver', 'clarabel', "qpsolvers solver: 'clarabel' or 'osqp'"),
-            'qp_knot_dt': declare('qp.knot_dt', 0.02, 'QP knot spacing, a multiple of dt [s]'),
-        }
-        self.timeout_service = declare('timeouts.service_wait', 10.0, 'wait for a server to appear [s]')
-        self.timeout_generate = declare('timeouts.generate', 20.0, 'one /lfd/generate_skill call [s]')
-        self.timeout_execute = declare('timeouts.execute', 600.0, 'one execute_trajectory goal [s]')
-        self.timeout_gripper = declare('timeouts.gripper', 10.0, 'one set_gripper call [s]')
+        p = declare(self, PARAMETERS)
+        self.dt, self.trajectory_dt = p['dt'], p['trajectory_dt']
+        self.defaults = {name: p[f'defaults.{name}']
+                         for name in ('blend_window', 'velocity_scale', 'acceleration_scale', 'jerk_scale')}
+        self.extra = {'join': p['join'], 'path_tolerance': p['path_tolerance'], 'lspb_max_gap': p['lspb.max_gap'],
+                      'gmr_window': p['gmr.window'], 'gmr_confidence': p['gmr.confidence'],
+                      'qp_solver': p['qp.solver'], 'qp_knot_dt': p['qp.knot_dt']}
+        self.timeout_service, self.timeout_generate = p['timeouts.service_wait'], p['timeouts.generate']
+        self.timeout_execute, self.timeout_gripper = p['timeouts.execute'], p['timeouts.gripper']
         group = ReentrantCallbackGroup()
         self.generate = self.create_client(GenerateSkill, '/lfd/generate_skill', callback_group=group)
         self.gripper = self.create_client(SetGripper, '/driver/set_gripper', callback_group=group)

@@ -16,7 +16,7 @@ import numpy as np
 import rclpy.logging
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -26,6 +26,8 @@ from std_srvs.srv import SetBool, Trigger
 from skillblend_driver import conversions, robot_status, ur5e
 from skillblend_driver.control_loop import ControlLoop, LoopOptions, TrajectoryJob
 from skillblend_driver.node_main import spin_node
+from skillblend_driver.node_parameters import declare
+from skillblend_driver.parameter_spec import Param
 from skillblend_driver.subscriber_node import SubscriberNode
 from skillblend_driver.trajectory_check import TrajectoryError, check_trajectory
 from skillblend_driver.workspace import Workspace
@@ -33,56 +35,68 @@ from skillblend_msgs.action import ExecuteTrajectory
 from skillblend_msgs.msg import RobotStatus
 from skillblend_msgs.srv import SetGripper, SetSimFault
 
-# (name, default, description, changeable at run time)
 PARAMETERS = (
-    ('backend', 'sim', '"sim" (MuJoCo, skillblend_sim) or "rtde" (ur_rtde, the real arm)', False),
-    ('robot_ip', '', 'UR controller IP address or hostname (rtde only); the only address contacted', False),
-    ('control_rate', 500.0, 'control loop rate [Hz] (rtde update frequency; the sim steps at 500 Hz)', False),
-    ('start_tolerance', 0.05, 'max |first point - current joint state| per joint [rad]', True),
-    ('goal_tolerance', 0.01, 'a trajectory succeeds when every joint ends within this of its last point [rad]', True),
-    ('goal_time', 0.5, 'time after the last setpoint the arm may take to get within goal_tolerance [s]', False),
-    ('watchdog_timeout', 0.05, 'twist commands older than this stop the arm [s]', False),
-    ('stop_deceleration', 10.0, 'a of every stop [m/s^2]: the TCP deceleration of speedStop and servoStop (both '
-     'stopl(a) in ur_rtde\'s script; both backends)', False),
-    ('feedback_rate', 25.0, 'action feedback rate [Hz]', False),
-    ('status_rate', 10.0, 'rate of ~/robot_status [Hz] (and at once on every change)', False),
-    ('rt_priority', 0, 'SCHED_FIFO priority 1 ... 99 of the control thread when paced in real time '
-     'and of the ur_rtde threads; 0 = normal scheduling for both', False),
-    ('tcp_offset', [0.0] * 6, 'flange -> TCP [m, rotation vector rad] as PolyScope\'s TCP: /tcp_pose, speedL and '
-     'the workspace box use this point (setTcp on rtde)', False),
-    ('workspace.enabled', True, 'brake twists at the workspace box (TCP and flange)', False),
-    ('workspace.min', [-0.9, -0.9, -0.09], 'workspace box lower corner, base frame [m]', False),
-    ('workspace.max', [0.9, 0.9, 1.0], 'workspace box upper corner, base frame [m]', False),
-    ('publish_rate', 500.0, 'max wall-clock rate of the state topics when sim.real_time is false [Hz]', False),
-    ('twist.acceleration', 0.5, 'speedL acceleration [m/s^2]', True),
-    ('twist.max_linear_speed', 0.5, 'commanded linear speeds above this are scaled down [m/s]', False),
-    ('twist.max_angular_speed', 1.5, 'commanded angular speeds above this are scaled down [rad/s]', False),
-    ('rtde.lookahead_time', 0.1, 'servoJ lookahead time [s], 0.03 ... 0.2', False),
-    ('rtde.gain', 300.0, 'servoJ proportional gain, 100 ... 2000', False),
-    ('rtde.connect_timeout', 5.0, 'connection timeout [s] (probes, and each ur_rtde interface)', False),
-    ('rtde.reconnect_interval', 2.0, 'time between reconnection attempts [s]', False),
-    ('rtde.payload_mass', -1.0, 'payload set on connect [kg]; negative = leave the controller setting', False),
-    ('rtde.payload_cog', [0.0, 0.0, 0.0], 'payload centre of gravity from the flange [m]', False),
-    ('rtde.watchdog_frequency', 10.0, 'robot-side RTDE watchdog minimum frequency [Hz]; 0 = off', False),
-    ('rtde.use_external_control', False, 'local mode: the External Control URCap program runs the script '
-     '(ur_rtde FLAG_USE_EXT_UR_CAP) instead of remote control', False),
-    ('rtde.external_control_port', 50002, 'port of the External Control URCap', False),
-    ('rtde.gripper.enabled', False, 'Robotiq 2F-85 through its URCap socket on robot_ip', False),
-    ('rtde.gripper.port', 63352, 'Robotiq URCap socket port', False),
-    ('rtde.gripper.timeout', 1.0, 'timeout of each gripper command [s]', False),
-    ('rtde.gripper.speed', 255, 'gripper speed register, 0 ... 255', False),
-    ('rtde.gripper.force', 100, 'gripper force register, 0 ... 255', False),
-    ('sim.real_time', True, 'true: 500 Hz wall-clock pace; false: as fast as possible', True),
-    ('sim.object_a_offset', [0.0, 0.0, 0.0], 'translation of object A from its nominal place [m]', False),
-    ('sim.external_wrench_timeout', 0.05, '/sim/external_wrench older than this is removed [s]', False),
-    ('sim.object_rate', 30.0, 'rate of the /sim/*_pose topics [Hz]', False),
-    ('sim.ft_noise', 0.0, 'F/T force noise standard deviation [N] (torque x 0.01 m)', False),
-    ('sim.seed', 0, 'seed of the F/T noise', False),
-    ('sim.speed_slider', 1.0, 'the simulated pendant\'s speed slider, 0 ... 1', True),
-    ('sim.protective_stop_force', 150.0, 'contact force that raises a simulated protective stop [N]; 0 = never',
-     False),
-    ('sim.viewer', False, 'open MuJoCo\'s interactive viewer on the cell (needs a display; without one the '
-     'driver says so once and runs on)', False),
+    Param('backend', 'sim',
+          '"sim" (MuJoCo, skillblend_sim) or "rtde" (ur_rtde, the real arm)', choices=('sim', 'rtde')),
+    Param('robot_ip', '', 'UR controller IP address or hostname (rtde only); the only address contacted'),
+    Param('control_rate', 500.0,
+          'control loop rate [Hz] (rtde update frequency; the sim steps at 500 Hz)', (1.0, 1000.0)),
+    Param('start_tolerance', 0.05, 'max |first point - current joint state| per joint [rad]', (0.0, 0.5), dynamic=True),
+    Param('goal_tolerance', 0.01,
+          'a trajectory succeeds when every joint ends within this of its last point [rad]',
+          (1e-05, 0.5), dynamic=True),
+    Param('goal_time', 0.5,
+          'time after the last setpoint the arm may take to get within goal_tolerance [s]', (0.0, 60.0)),
+    Param('watchdog_timeout', 0.05, 'twist commands older than this stop the arm [s]', (0.002, 1.0)),
+    Param('stop_deceleration', 10.0,
+          "a of every stop [m/s^2]: the TCP deceleration of speedStop and servoStop (both stopl(a) in ur_rtde's"
+          " script; both backends)", (0.1, 40.0)),
+    Param('feedback_rate', 25.0, 'action feedback rate [Hz]', (0.1, 500.0)),
+    Param('status_rate', 10.0, 'rate of ~/robot_status [Hz] (and at once on every change)', (0.0, 500.0)),
+    Param('rt_priority', 0,
+          'SCHED_FIFO priority [1], 1 ... 99, of the control thread when paced in real time and of the ur_rtde '
+          'threads; 0 = normal scheduling for both', (0, 99)),
+    Param('tcp_offset', [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+          "flange -> TCP [m, rotation vector rad] as PolyScope's TCP: /tcp_pose, speedL and the workspace box "
+          "use this point (setTcp on rtde)", (-1.0, 1.0), length=6),
+    Param('workspace.enabled', True, 'brake twists at the workspace box (TCP and flange)'),
+    Param('workspace.min', [-0.9, -0.9, -0.09], 'workspace box lower corner, base frame [m]', (-2.0, 2.0), length=3),
+    Param('workspace.max', [0.9, 0.9, 1.0], 'workspace box upper corner, base frame [m]', (-2.0, 2.0), length=3),
+    Param('publish_rate', 500.0,
+          'max wall-clock rate of the state topics when sim.real_time is false [Hz]', (0.0, 10000.0)),
+    Param('twist.acceleration', 0.5, 'speedL acceleration [m/s^2]', (0.01, 10.0), dynamic=True),
+    Param('twist.max_linear_speed', 0.5, 'commanded linear speeds above this are scaled down [m/s]', (0.0, 1.0)),
+    Param('twist.max_angular_speed', 1.5, 'commanded angular speeds above this are scaled down [rad/s]', (0.0, 3.0)),
+    Param('rtde.lookahead_time', 0.1, 'servoJ lookahead time [s], 0.03 ... 0.2', (0.03, 0.2)),
+    Param('rtde.gain', 300.0, 'servoJ proportional gain [1/s], 100 ... 2000', (100.0, 2000.0)),
+    Param('rtde.connect_timeout', 5.0, 'connection timeout [s] (probes, and each ur_rtde interface)', (0.1, 60.0)),
+    Param('rtde.reconnect_interval', 2.0, 'time between reconnection attempts [s]', (0.1, 600.0)),
+    Param('rtde.payload_mass', -1.0,
+          'payload set on connect [kg]; negative = leave the controller setting', (-1.0, 5.0)),
+    Param('rtde.payload_cog', [0.0, 0.0, 0.0], 'payload centre of gravity from the flange [m]', (-1.0, 1.0), length=3),
+    Param('rtde.watchdog_frequency', 10.0, 'robot-side RTDE watchdog minimum frequency [Hz]; 0 = off', (0.0, 500.0)),
+    Param('rtde.use_external_control', False,
+          'local mode: the External Control URCap program runs the script (ur_rtde FLAG_USE_EXT_UR_CAP) instead'
+          ' of remote control'),
+    Param('rtde.external_control_port', 50002, 'port of the External Control URCap [1]', (1, 65535)),
+    Param('rtde.gripper.enabled', False, 'Robotiq 2F-85 through its URCap socket on robot_ip'),
+    Param('rtde.gripper.port', 63352, 'Robotiq URCap socket port [1]', (1, 65535)),
+    Param('rtde.gripper.timeout', 1.0, 'timeout of each gripper command [s]', (0.01, 60.0)),
+    Param('rtde.gripper.speed', 255, 'gripper speed register [1], 0 ... 255', (0, 255)),
+    Param('rtde.gripper.force', 100, 'gripper force register [1], 0 ... 255', (0, 255)),
+    Param('sim.real_time', True, 'true: 500 Hz wall-clock pace; false: as fast as possible', dynamic=True),
+    Param('sim.object_a_offset', [0.0, 0.0, 0.0],
+          'translation of object A from its nominal place [m]', (-0.5, 0.5), length=3),
+    Param('sim.external_wrench_timeout', 0.05, '/sim/external_wrench older than this is removed [s]', (0.002, 10.0)),
+    Param('sim.object_rate', 30.0, 'rate of the /sim/*_pose topics [Hz]', (0.1, 500.0)),
+    Param('sim.ft_noise', 0.0, 'F/T force noise standard deviation [N] (torque x 0.01 m)', (0.0, 100.0)),
+    Param('sim.seed', 0, 'seed of the F/T noise [1]', (0, 2147483647)),
+    Param('sim.speed_slider', 1.0, "the simulated pendant's speed slider [1], 0 ... 1", (0.0, 1.0), dynamic=True),
+    Param('sim.protective_stop_force', 150.0,
+          'contact force that raises a simulated protective stop [N]; 0 = never', (0.0, 10000.0)),
+    Param('sim.viewer', False,
+          "open MuJoCo's interactive viewer on the cell (needs a display; without one the driver says so once "
+          "and runs on)"),
 )
 OBJECT_TOPICS = {'peg': '/sim/peg_pose', 'object_a': '/sim/object_a_pose', 'object_b': '/sim/object_b_pose'}
 
@@ -135,10 +149,7 @@ def _make_backend(p):
 class DriverNode(Node):
     def __init__(self):
         super().__init__('driver')
-        self.p = {}
-        for name, default, description, dynamic in PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=not dynamic))
-            self.p[name] = self.get_parameter(name).value
+        self.p = declare(self, PARAMETERS)
         self.backend = _make_backend(self.p)
         self.is_sim = self.p['backend'] == 'sim'
         if abs(self.p['control_rate'] * self.backend.period - 1.0) > 1e-6:
@@ -446,10 +457,9 @@ class DriverNode(Node):
                              'F/T sensor zeroed', 'zero_ft_sensor failed')
 
     def on_parameters(self, params):
+        # Types and ranges are refused by rclpy (the descriptors) before this runs: apply only.
         for param in params:
             if param.name == 'sim.real_time':
-                if not isinstance(param.value, bool):
-                    return SetParametersResult(successful=False, reason='sim.real_time must be a bool')
                 if self.is_sim:
                     value = param.value
                     try:
@@ -458,19 +468,10 @@ class DriverNode(Node):
                         return SetParametersResult(successful=False, reason=f'sim.real_time not applied: {exc}')
                 self.p['sim.real_time'] = param.value
             elif param.name == 'twist.acceleration':
-                if not isinstance(param.value, float) or not param.value > 0:
-                    return SetParametersResult(successful=False, reason='twist.acceleration must be > 0 [m/s^2]')
                 self.loop.options.twist_acceleration = param.value
-            elif param.name == 'start_tolerance':
-                if not isinstance(param.value, float) or not param.value >= 0:
-                    return SetParametersResult(successful=False, reason='start_tolerance must be >= 0 [rad]')
             elif param.name == 'goal_tolerance':
-                if not isinstance(param.value, float) or not param.value > 0:
-                    return SetParametersResult(successful=False, reason='goal_tolerance must be > 0 [rad]')
                 self.loop.options.goal_tolerance = param.value
             elif param.name == 'sim.speed_slider':
-                if not isinstance(param.value, float) or not 0.0 <= param.value <= 1.0:
-                    return SetParametersResult(successful=False, reason='sim.speed_slider must be in [0, 1]')
                 if self.is_sim:
                     self.backend.speed_slider = param.value
         return SetParametersResult(successful=True)

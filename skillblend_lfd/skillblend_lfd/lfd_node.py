@@ -9,19 +9,22 @@ Demo selection for DMP: the medoid of the demos, unless one ``demos`` entry star
 import pathlib
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from threadpoolctl import threadpool_limits
 
 from skillblend_driver import ur5e
 from skillblend_driver.conversions import arrays_to_joint_trajectory, float64_sequence
 from skillblend_driver.node_main import spin_node
+from skillblend_driver.node_parameters import declare
+from skillblend_driver.parameter_spec import Param
 from skillblend_lfd.bag_io import JOINT_STATES, TCP_POSE, BagError, read_demo_bag
 from skillblend_lfd.demo_paths import RequestError, resolve_demos
-from skillblend_lfd.dmp import DEFAULT_N_BASIS
+from skillblend_lfd.dmp import DEFAULT_ALPHA_X, DEFAULT_ALPHA_Y, DEFAULT_BETA_Y, DEFAULT_N_BASIS
+from skillblend_lfd.gmm import DEFAULT_N_COMPONENTS
 from skillblend_lfd.learn import METHODS, LearnOptions, learn
 from skillblend_lfd.skill_library import SkillError, SkillLibrary, check_name
 from skillblend_lfd.smoothing import DEFAULT_TIME_CONSTANT
+from skillblend_lfd.trim import DEFAULT_THRESHOLD
 from skillblend_msgs.msg import SkillInfo
 from skillblend_msgs.srv import GenerateSkill, LearnSkill, ListSkills
 
@@ -43,29 +46,41 @@ def check_configuration(values, name):
     return q
 
 
+PARAMETERS = (
+    Param('skill_dir', 'skills', 'skill library folder (relative to the working directory), created if missing'),
+    Param('data_dir', '', 'the only folder demo bags may be read from; empty = reading demos is refused'),
+    Param('seed', 0, 'seed of the GMM k-means++ initialisation [1] (results are deterministic per seed)',
+          (0, 2 ** 31 - 1)),
+    Param('dmp.n_basis', DEFAULT_N_BASIS, 'DMP basis functions per dimension [1] (request n_basis 0 uses this)',
+          (2, 500)),
+    Param('dmp.alpha_y', DEFAULT_ALPHA_Y, 'DMP transformation-system gain alpha_y [1]', (1e-3, 1e4)),
+    Param('dmp.beta_y', DEFAULT_BETA_Y, 'DMP gain beta_y [1] (alpha_y / 4 = critically damped)', (1e-3, 1e4)),
+    Param('dmp.alpha_x', float(DEFAULT_ALPHA_X), 'canonical-system decay alpha_x [1] (-ln 0.01: x(tau) = 0.01)',
+          (1e-3, 100.0)),
+    Param('gmm.n_components', DEFAULT_N_COMPONENTS, 'GMM components K [1] (request n_components 0 uses this)',
+          (1, 200)),
+    Param('gmm.bic', False, 'choose K by BIC among gmm.bic_candidates when the request leaves K at 0'),
+    Param('gmm.bic_candidates', [2, 4, 6, 8, 10, 12], 'K values tried by BIC [1]', (1, 200)),
+    Param('gmr.dtw', False, 'GMR input phase by DTW alignment to the medoid demo (else t / duration per demo)'),
+    Param('trim.threshold', DEFAULT_THRESHOLD, "a sample is idle while within this of the demo's first / last "
+          'pose [rad]', (0.0, 1.0)),
+    Param('smoothing.time_constant', DEFAULT_TIME_CONSTANT, 'minimum-jerk smoothing of the learned skills [s], '
+          'cut-off 1 / (2 pi T); 0 = off', (0.0, 5.0)),
+)
+
+
 class LfdNode(Node):
     def __init__(self):
         super().__init__('lfd')
 
-        def declare(name, value, description):
-            return self.declare_parameter(name, value, ParameterDescriptor(description=description)).value
-
-        self.skill_dir = declare('skill_dir', 'skills', 'skill library folder (created if missing)')
-        self.data_dir = declare('data_dir', '', 'the only folder demos may be read from')
-        self.seed = declare('seed', 0, 'seed of the GMM initialisation')
-        self.n_basis = declare('dmp.n_basis', DEFAULT_N_BASIS, 'DMP basis functions per dimension')
-        self.dmp_params = {
-            'alpha_y': declare('dmp.alpha_y', 48.0, 'DMP transformation-system gain alpha_y [1]'),
-            'beta_y': declare('dmp.beta_y', 12.0, 'DMP gain beta_y [1] (alpha_y / 4 = critical damping)'),
-            'alpha_x': declare('dmp.alpha_x', float(-np.log(0.01)), 'canonical-system decay alpha_x [1]'),
-        }
-        self.n_components = declare('gmm.n_components', 8, 'GMM components K')
-        self.bic = declare('gmm.bic', False, 'choose K by BIC among gmm.bic_candidates instead')
-        self.bic_candidates = declare('gmm.bic_candidates', [2, 4, 6, 8, 10, 12], 'K values tried by BIC')
-        self.dtw = declare('gmr.dtw', False, 'GMR phase by DTW alignment to the medoid demo (else time / duration)')
-        self.trim_threshold = declare('trim.threshold', 2e-3, 'idle when within this of the rest pose [rad]')
-        self.smoothing = declare('smoothing.time_constant', DEFAULT_TIME_CONSTANT,
-                                 'minimum-jerk smoothing of the learned skills, cut-off 1 / (2 pi T) [s] (0 = off)')
+        p = declare(self, PARAMETERS)
+        self.skill_dir, self.data_dir, self.seed = p['skill_dir'], p['data_dir'], p['seed']
+        self.n_basis = p['dmp.n_basis']
+        self.dmp_params = {name: p[f'dmp.{name}'] for name in ('alpha_y', 'beta_y', 'alpha_x')}
+        self.n_components, self.bic = p['gmm.n_components'], p['gmm.bic']
+        self.bic_candidates = list(p['gmm.bic_candidates'])
+        self.dtw, self.trim_threshold = p['gmr.dtw'], p['trim.threshold']
+        self.smoothing = p['smoothing.time_constant']
         self.library = SkillLibrary(self.skill_dir)
         for error in self.library.errors:
             self.get_logger().warning(f'skipped stored skill {error}')
