@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from skillblend_bringup.commander_node import NodeNotRunningError, SkillCommander, TaskResult
+from skillblend_bringup.commander_node import CallFailedError, NodeNotRunningError, SkillCommander, TaskResult
 from skillblend_driver import ur5e
 from skillblend_driver.conversions import arrays_to_joint_trajectory
 from skillblend_driver.minimum_jerk import minimum_jerk_move
@@ -16,6 +16,11 @@ def commander(ros_node):
     node = SkillCommander(f'test_commander_{id(ros_node)}', discovery_timeout=20.0)
     yield node
     node.destroy_node()
+
+
+def _start_driver(launch_node, commander):
+    launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': True})
+    assert commander.wait_for_driver(60.0), 'the driver did not come up'   # a bound against a hang
 
 
 def _move(commander, goal, duration):
@@ -34,7 +39,7 @@ def _poll(commander, limit=600):
 
 
 def test_execution_is_pollable_and_ends_succeeded(launch_node, commander):
-    launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': True})
+    _start_driver(launch_node, commander)
     assert commander.result() is TaskResult.UNKNOWN and commander.is_task_complete()
     assert commander.start_execution(_move(commander, GOAL, 1.5))
     assert commander.result() is TaskResult.UNKNOWN
@@ -45,10 +50,15 @@ def test_execution_is_pollable_and_ends_succeeded(launch_node, commander):
     # a move to where the arm already is is skipped; a real one through move_to succeeds
     assert commander.move_to(GOAL) is None
     assert commander.move_to(ur5e.HOME).success
+    # run-time parameters: rclpy refuses what the descriptor's range excludes, the node runs on
+    with pytest.raises(CallFailedError, match='start_tolerance out of range'):
+        commander.set_driver_parameters(start_tolerance=5.0)
+    commander.set_driver_parameters(start_tolerance=0.04)
+    assert commander.driver_parameters('start_tolerance') == {'start_tolerance': 0.04}
 
 
 def test_cancel_and_refusal_end_with_their_result(launch_node, commander):
-    launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': True})
+    _start_driver(launch_node, commander)
     assert commander.start_execution(_move(commander, GOAL, 6.0))
     while commander.feedback() is None:
         assert not commander.is_task_complete(0.1)
