@@ -19,16 +19,16 @@ import time
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent / 'test'))
-import rclpy  # noqa: E402
-import ros_testing  # noqa: E402  (environment defaults and NodeProcess)
-from geometry_msgs.msg import TwistStamped  # noqa: E402
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.action import ActionClient  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+import rclpy
+import ros_testing
+from geometry_msgs.msg import TwistStamped
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.action import ActionClient
+from sensor_msgs.msg import JointState
 
-from skillblend_driver import conversions, ur5e  # noqa: E402
-from skillblend_msgs.action import ExecuteTrajectory  # noqa: E402
+from skillblend_driver import conversions, ur5e
+from skillblend_msgs.action import ExecuteTrajectory
 
 
 def spin_for(node, seconds, until=None):

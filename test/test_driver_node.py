@@ -12,14 +12,14 @@ from ros_testing import call_service, wait_for
 
 pytest.importorskip('skillblend_sim.sim_backend')
 
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped  # noqa: E402
-from rclpy.action import ActionClient  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_srvs.srv import SetBool, Trigger  # noqa: E402
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from rclpy.action import ActionClient
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
 
-from skillblend_driver import conversions, ur5e  # noqa: E402
-from skillblend_msgs.action import ExecuteTrajectory  # noqa: E402
-from skillblend_msgs.srv import SetGripper  # noqa: E402
+from skillblend_driver import conversions, ur5e
+from skillblend_msgs.action import ExecuteTrajectory
+from skillblend_msgs.srv import SetGripper
 
 pytestmark = pytest.mark.integration
 

@@ -13,16 +13,16 @@ from test_driver_node import Listener, cosine_trajectory, execute, start_driver
 
 pytest.importorskip('skillblend_sim.sim_backend')
 
-from geometry_msgs.msg import TwistStamped  # noqa: E402
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.action import ActionClient  # noqa: E402
-from std_srvs.srv import SetBool  # noqa: E402
+from geometry_msgs.msg import TwistStamped
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.action import ActionClient
+from std_srvs.srv import SetBool
 
-from skillblend_driver import conversions, ur5e  # noqa: E402
-from skillblend_msgs.action import ExecuteTrajectory  # noqa: E402
-from skillblend_msgs.msg import RobotStatus  # noqa: E402
-from skillblend_msgs.srv import SetSimFault  # noqa: E402
+from skillblend_driver import conversions, ur5e
+from skillblend_msgs.action import ExecuteTrajectory
+from skillblend_msgs.msg import RobotStatus
+from skillblend_msgs.srv import SetSimFault
 
 pytestmark = pytest.mark.integration
 

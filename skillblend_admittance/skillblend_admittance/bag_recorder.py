@@ -43,7 +43,7 @@ _PARTIAL = '.partial'
 
 
 def fsync_directory(path):
-    """fsync a folder, so that renames and new entries in it survive a power loss."""
+    """Fsync a folder, so that renames and new entries in it survive a power loss."""
     fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
     try:
         os.fsync(fd)

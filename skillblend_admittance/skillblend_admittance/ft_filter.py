@@ -140,6 +140,7 @@ class FtFilter:
         self.sensor_zeroings = 0
 
     def gravity(self, quaternion):
+        """Tool gravity wrench [N, N m], shape (6,), base frame, at flange orientation ``quaternion`` (x, y, z, w)."""
         if self.params.tool_mass == 0.0:
             return np.zeros(6)  # no tool configured: skip the rotation (this runs at 500 Hz)
         return tool_gravity_wrench(self.params.tool_mass, self.params.tool_cog, quaternion)

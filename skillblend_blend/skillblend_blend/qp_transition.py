@@ -273,8 +273,11 @@ def _setup(q0, v0, q1, v1, limits, dt, knot_dt, margin, velocity_margin, min_ste
 
 
 def _knots(m, ratio, min_steps, dt):
-    """(N, spacing [s]) for a duration of ``m`` samples: the knots divide it evenly, at most
-    ``ratio`` samples apart, so a transition is never rounded up to whole knot spacings."""
+    """Knot count N and spacing [s] for a duration of ``m`` samples.
+
+    The knots divide it evenly, at most ``ratio`` samples apart, so a transition is never rounded
+    up to whole knot spacings.
+    """
     n_steps = max(int(np.ceil(m / ratio)), min_steps)
     return n_steps, m * dt / n_steps
 
@@ -291,7 +294,7 @@ def _solve(problem, solver):
     start = time.perf_counter()
     try:
         x = qpsolvers.solve_qp(P, c, G, h, A, b, lb, ub, solver=solver, **kwargs)
-    except Exception:  # noqa: BLE001 - a solver error is an infeasible attempt, reported by the caller
+    except Exception:
         x = None
     return x, time.perf_counter() - start
 

@@ -81,7 +81,7 @@ class StateRecording:
 
     @property
     def duration(self):
-        """[s]"""
+        """Recorded time span [s]."""
         return float(self.t[-1] - self.t[0])
 
     def save(self, path):
@@ -93,6 +93,7 @@ class StateRecording:
 
     @classmethod
     def load(cls, path):
+        """Read a recording written by :meth:`save` (validated, never unpickled)."""
         with np.load(path, allow_pickle=False) as data:
             missing = [f.name for f in dataclasses.fields(cls) if f.name not in data]
             if missing:

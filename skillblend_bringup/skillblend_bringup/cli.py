@@ -38,6 +38,7 @@ def _check(response, what):
 # --- subcommands -----------------------------------------------------------------------------
 
 def cmd_up(args):
+    """`skillblend up`: start the nodes and run until SIGINT or SIGTERM, which it passes on to them."""
     import signal
 
     from skillblend_bringup.processes import NODES, NodeGroup, SignalForwarder
@@ -73,12 +74,14 @@ def cmd_up(args):
 
 
 def cmd_import(args):
+    """`skillblend import`: text recordings -> demo bags."""
     from skillblend_lfd import importer
 
     return importer.main([str(args.folder), str(args.out), '--rate', str(args.rate)])
 
 
 def cmd_learn(args):
+    """`skillblend learn`: learn a skill through /lfd/learn_skill."""
     commander = _commander()
     try:
         # A path that exists from here is sent absolute; others are left for the lfd node to resolve
@@ -94,6 +97,7 @@ def cmd_learn(args):
 
 
 def cmd_skills(args):
+    """`skillblend skills`: list the skill library."""
     commander = _commander()
     try:
         skills = commander.list_skills()
@@ -150,6 +154,7 @@ def _config_arg(text):
 
 
 def cmd_sequence(args):
+    """`skillblend sequence`: blend steps through /blend/sequence_skills (and execute them)."""
     from skillblend_bringup.conversions import options_to_msg, step_to_msg
     from skillblend_driver.conversions import joint_trajectory_to_arrays
 
@@ -175,6 +180,7 @@ def cmd_sequence(args):
 
 
 def cmd_execute(args):
+    """`skillblend execute`: send a trajectory file to the driver."""
     from skillblend_driver.conversions import arrays_to_joint_trajectory
 
     t, q, qd = load_trajectory(args.trajectory)
@@ -189,6 +195,7 @@ def cmd_execute(args):
 
 
 def cmd_teach(args):
+    """`skillblend teach`: teach demonstrations in sim (operator + admittance + recorder)."""
     from skillblend_bringup import teach_node as teach
 
     commander = _commander()
@@ -202,6 +209,7 @@ def cmd_teach(args):
 
 
 def cmd_report(args):
+    """`skillblend report`: write report/index.md from results.json."""
     from skillblend_bringup import report
 
     path = report.write_report(pathlib.Path(args.out))
@@ -210,6 +218,7 @@ def cmd_report(args):
 
 
 def cmd_demo(args):
+    """`skillblend demo`: the reference study (what `make demo` runs)."""
     from skillblend_bringup import study
 
     return study.run(out=pathlib.Path(args.out), demos=args.demos, n_demos=args.n_demos, quick=args.quick,
@@ -219,6 +228,7 @@ def cmd_demo(args):
 # --- argument parsing ------------------------------------------------------------------------
 
 def build_parser():
+    """The argparse parser of the `skillblend` command."""
     parser = argparse.ArgumentParser(prog='skillblend', description=__doc__.splitlines()[0])
     parser.add_argument('--wait', type=float, default=5.0, help='[s] how long to wait for a node (default 5)')
     sub = parser.add_subparsers(dest='command', required=True)
@@ -293,6 +303,7 @@ def build_parser():
 
 
 def main(argv=None):
+    """Entry point of the `skillblend` command; returns the exit code."""
     global _discovery_timeout
     args = build_parser().parse_args(argv)
     _discovery_timeout = args.wait
@@ -300,7 +311,7 @@ def main(argv=None):
         return args.func(args) or 0
     except KeyboardInterrupt:
         return 130
-    except Exception as exc:  # noqa: BLE001 - a command line reports every failure as one clear line
+    except Exception as exc:
         from skillblend_bringup.commander_node import NodeNotRunningError
 
         kind = 'error' if isinstance(exc, NodeNotRunningError | ValueError | RuntimeError | FileNotFoundError |

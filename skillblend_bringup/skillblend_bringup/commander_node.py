@@ -197,8 +197,9 @@ class SkillCommander(Node):
         return self.call('/lfd/learn_skill', req, timeout)
 
     def generate(self, skill, method, start=(), goal=(), duration=0.0, dt=0.0, timeout=60.0):
-        """Generate a learned skill: optional ``start`` / ``goal`` [rad] (6,), ``duration`` [s] and ``dt`` [s]
-        (0 = as learned). Returns the GenerateSkill response (trajectory, Σ(t) for GMR).
+        """Generate a learned skill; returns the GenerateSkill response (trajectory, Σ(t) for GMR).
+
+        Optional ``start`` / ``goal`` [rad] (6,), ``duration`` [s] and ``dt`` [s]; empty or 0 = as learned.
         """
         req = GenerateSkill.Request(skill=skill, method=method, start=[float(x) for x in start],
                                     goal=[float(x) for x in goal], duration=float(duration), dt=float(dt))
@@ -211,9 +212,11 @@ class SkillCommander(Node):
     # --- blend
     def sequence(self, steps, start_configuration, end_configuration=(), options=None, execute=False,
                  timeout=600.0):
-        """Blend ``steps`` (SkillStep messages) from ``start_configuration`` [rad] (6,), optionally to
-        ``end_configuration``, with BlendOptions ``options``; ``execute`` runs the plan on the driver.
-        Returns the SequenceSkills response (trajectory, metrics blended and plain).
+        """Blend ``steps`` (SkillStep messages) into one plan; returns the SequenceSkills response.
+
+        From ``start_configuration`` [rad] (6,), optionally to ``end_configuration``, with BlendOptions
+        ``options``; ``execute`` runs the plan on the driver. The response has the trajectory and the
+        metrics of the blended plan and of plain concatenation.
         """
         req = SequenceSkills.Request()
         req.steps = list(steps)

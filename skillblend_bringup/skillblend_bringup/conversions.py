@@ -5,6 +5,7 @@ from skillblend_msgs.msg import BlendOptions, SkillStep
 
 
 def step_to_msg(step):
+    """A :class:`~skillblend_bringup.task.Step` as skillblend_msgs/SkillStep."""
     return SkillStep(skill=step.skill, method=step.method, start=list(step.start), goal=list(step.goal),
                      duration=float(step.duration), dwell=float(step.dwell), gripper=step.gripper)
 

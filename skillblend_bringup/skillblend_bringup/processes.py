@@ -65,14 +65,18 @@ def _to_text(value):
 
 @dataclasses.dataclass
 class NodeProcess:
+    """One started node: its name, process and log file."""
+
     name: str
     process: subprocess.Popen
     log_path: pathlib.Path
 
     def alive(self):
+        """True while the process runs."""
         return self.process.poll() is None
 
     def tail(self, n_chars=2000):
+        """The last ``n_chars`` characters of the node's log."""
         try:
             return self.log_path.read_text(errors='replace')[-n_chars:]
         except OSError:
@@ -88,6 +92,7 @@ class NodeGroup:
         self.nodes = {}
 
     def start(self, name, parameters=None, package=None, executable=None):
+        """Start node ``name`` (a key of NODES, or ``package``/``executable``) with ``parameters``."""
         package, executable = (package, executable) if package else NODES[name]
         path = find_executable(package, executable)
         env = dict(os.environ)

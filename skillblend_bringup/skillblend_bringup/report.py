@@ -37,6 +37,7 @@ def write_results(out, results):
 
 
 def load_results(out):
+    """The entries of ``<out>/results.json`` (validated JSON), or an empty list when there is none."""
     path = pathlib.Path(out) / RESULTS
     if not path.is_file():
         raise FileNotFoundError(f'{path} not found: run `skillblend demo --out {out}` first')

@@ -50,6 +50,7 @@ class Progress:
         self._phase_start = None
 
     def phase(self, name):
+        """Start phase ``name`` (the previous one is timed and closed)."""
         self._close()
         self._phase, self._phase_start = name, time.monotonic()
         self.say(f'== {name}')
@@ -59,6 +60,7 @@ class Progress:
             self.timings[self._phase] = time.monotonic() - self._phase_start
 
     def say(self, text):
+        """Print ``text`` with the time since the study began [s]."""
         print(f'[{time.monotonic() - self.start:6.1f} s] {text}', flush=True)
 
     def done(self):
@@ -78,6 +80,7 @@ class Cell:
 
     @classmethod
     def load(cls, object_a_offset=(0.0, 0.0, 0.0)):
+        """The cell facts for object A moved by ``object_a_offset`` [m]."""
         from skillblend_sim import cell
 
         geometry = cell.CellGeometry(object_a_offset=tuple(object_a_offset))
@@ -98,9 +101,11 @@ class PegWatcher:
         self.samples.append((p.x, p.y, p.z))
 
     def clear(self):
+        """Forget the peg poses received so far."""
         self.samples = []
 
     def latest(self, commander, timeout=2.0):
+        """The next peg position [m] received within ``timeout`` [s], spinning ``commander``."""
         self.samples = []
         commander.spin_until(lambda: self.samples, timeout)
         return np.asarray(self.samples[-1]) if self.samples else None
@@ -136,6 +141,7 @@ class Study:
 
     # --- nodes
     def bring_up(self, nodes):
+        """Start ``nodes`` (names of processes.NODES) on the study's data tree."""
         params = node_parameters(self.data_dir)
         for name in nodes:
             self.group.start(name, params[name])
@@ -171,6 +177,7 @@ class Study:
 
     # --- phases
     def teach(self, skills, n_demos):
+        """Teach ``n_demos`` demonstrations of each skill in sim; return ``{skill: [bag paths]}``."""
         from skillblend_bringup import teach_node as teach
 
         bags = {}
@@ -185,6 +192,7 @@ class Study:
         return bags
 
     def import_recordings(self, folder):
+        """Import the real object-B recordings in ``folder`` as demo bags; return ``{skill: [bag paths]}``."""
         from skillblend_lfd import importer
 
         bags = {}
@@ -197,6 +205,7 @@ class Study:
         return bags
 
     def learn(self, bags):
+        """Learn every skill by DMP and by GMR from its bags; return what each learning call answered."""
         learned = {}
         jobs = [(skill, method, 'joint', skill) for skill in bags for method in ('dmp', 'gmr')]
         jobs += [(skill + CARTESIAN, 'dmp', 'cartesian', skill) for skill in A_SKILLS if skill in bags]
@@ -258,6 +267,7 @@ class Study:
         return entry
 
     def shutdown(self):
+        """Close the commander and stop every node."""
         from skillblend_bringup.commander_node import close_commander
 
         close_commander(self.commander)
@@ -378,7 +388,7 @@ def _figures(study, results, bags, real):
     for label, job in jobs:
         try:
             meta['figures'] += job()
-        except Exception as exc:  # noqa: BLE001 - a figure is not the study: say why in the report
+        except Exception as exc:
             meta['figure_notes'].append(f'The {label} figures were not drawn: {exc}')
             progress.say(meta['figure_notes'][-1])
 

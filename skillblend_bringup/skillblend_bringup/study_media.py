@@ -139,14 +139,14 @@ def render_all(out, results, progress, configurations):
             entry['animation'], entry['animation_frames'] = animate(out, entry, progress)
             progress.say(f'animation of {entry["name"]}: {entry["animation_frames"]} frames in '
                          f'{time.monotonic() - started:.1f} s ({entry["animation"]})')
-        except Exception as exc:  # noqa: BLE001 - rendering is optional (no GL): say why in the report
+        except Exception as exc:
             entry['animation_note'] = f'No animation: rendering failed: {exc}'
             progress.say(f'{entry["name"]}: {entry["animation_note"]}')
     full = next((e for e in reversed(results['experiments']) if e.get('executed_file')), None)
     if full is not None:
         try:
             results['meta']['frames'] = frames(out, full['executed_file'], configurations)
-        except Exception as exc:  # noqa: BLE001 - rendering is optional (no GL): say why in the report
+        except Exception as exc:
             results['meta']['frames_note'] = f'Frames were not rendered: {exc}'
             progress.say(results['meta']['frames_note'])
 

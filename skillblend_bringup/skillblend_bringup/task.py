@@ -54,6 +54,8 @@ class Step:
 
 @dataclasses.dataclass
 class Task:
+    """A skill sequence: steps, start (and optional end) configuration [rad], blend options."""
+
     steps: list
     start: np.ndarray
     end: np.ndarray | None = None

@@ -109,6 +109,7 @@ class TrajectoryJob:
 
     @property
     def max_tracking_error(self):
+        """Largest |commanded - measured| joint position so far [rad]."""
         return 0.0 if self.streamer is None else self.streamer.max_tracking_error
 
     def executed(self):
@@ -175,6 +176,7 @@ class ControlLoop:
         return self._state
 
     def start(self):
+        """Start the control thread."""
         self._running.set()
         self._thread = threading.Thread(target=self._run, name='driver control loop', daemon=True)
         self._thread.start()
@@ -333,7 +335,7 @@ class ControlLoop:
                 try:
                     self.backend.stop()
                     self.backend.wait_period()
-                except Exception:  # noqa: BLE001 the backend is broken; retry next cycle
+                except Exception:
                     time.sleep(0.01)
 
     def _try_connect(self):

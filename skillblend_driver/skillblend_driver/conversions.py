@@ -25,6 +25,7 @@ def seconds_to_duration(t):
 
 
 def duration_to_seconds(d):
+    """builtin_interfaces Duration (or Time) -> seconds [s]."""
     return d.sec + d.nanosec * 1e-9
 
 
@@ -106,6 +107,7 @@ def pose_to_arrays(msg):
 
 
 def arrays_to_pose(position, quaternion, stamp=None, frame_id='base'):
+    """Position [m] (3,) and quaternion (x, y, z, w) -> geometry_msgs/PoseStamped."""
     msg = PoseStamped()
     msg.header.frame_id = frame_id
     if stamp is not None:
@@ -123,6 +125,7 @@ def wrench_to_array(msg):
 
 
 def array_to_wrench(w, stamp=None, frame_id='base'):
+    """Wrench [N, N m] (6,), force then torque -> geometry_msgs/WrenchStamped."""
     msg = WrenchStamped()
     msg.header.frame_id = frame_id
     if stamp is not None:
@@ -139,6 +142,7 @@ def twist_to_array(msg):
 
 
 def array_to_twist(t, stamp=None, frame_id='base'):
+    """Twist [m/s, rad/s] (6,), linear then angular -> geometry_msgs/TwistStamped."""
     msg = TwistStamped()
     msg.header.frame_id = frame_id
     if stamp is not None:

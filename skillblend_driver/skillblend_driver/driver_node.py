@@ -226,7 +226,7 @@ class DriverNode(Node):
     def _publish(self, publisher, msg):
         try:
             publisher.publish(msg)
-        except Exception:  # noqa: BLE001 SIGINT invalidates the context before the loop stops
+        except Exception:
             if self.context.ok():
                 raise
 
@@ -380,7 +380,7 @@ class DriverNode(Node):
         """Call an action-server function; after SIGINT (context gone) its failure is expected."""
         try:
             function(*args)
-        except Exception:  # noqa: BLE001 rclpy raises RCLError once the context is shut down
+        except Exception:
             if self.context.ok():
                 raise
 

@@ -52,6 +52,7 @@ class Param:
 
     @property
     def is_list(self):
+        """True for an array parameter."""
         return isinstance(self.default, (list, tuple))
 
     def problem(self, value):

@@ -128,6 +128,7 @@ class RobotiqGripper:
 
     @property
     def connected(self):
+        """True while the socket is open."""
         return self._sock is not None
 
     # -- connection ---------------------------------------------------------------------------

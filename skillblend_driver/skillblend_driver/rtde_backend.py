@@ -270,6 +270,7 @@ class RtdeBackend(RobotBackend):
 
     # -- connection ---------------------------------------------------------------------------
     def connect(self):
+        """Probe the controller, then open the ur_rtde interfaces (each within ``connect_timeout``)."""
         host, timeout = self.robot_ip, self.connect_timeout
         if self._probe:
             probe_rtde(host, timeout)
@@ -333,6 +334,7 @@ class RtdeBackend(RobotBackend):
         return bool(ok)
 
     def disconnect(self):
+        """Stop the script and close both ur_rtde interfaces."""
         if self.control is not None:
             try:
                 if self.control.isConnected():
@@ -410,6 +412,7 @@ class RtdeBackend(RobotBackend):
 
     # -- commands -----------------------------------------------------------------------------
     def servo_j(self, q):
+        """Send servoJ to ``q`` [rad] (6,); raises when the controller refuses it."""
         self._require_ok('servoJ')
         q = np.asarray(q, dtype=float)
         if self._last_state is None:
@@ -427,6 +430,7 @@ class RtdeBackend(RobotBackend):
         self._last_servo = q.copy()
 
     def speed_l(self, twist, acceleration):
+        """Send speedL with ``twist`` [m/s, rad/s] (6,) at ``acceleration`` [m/s^2]."""
         self._require_ok('speedL')
         if self._mode == 'servo':
             self.control.servoStop(self.stop_deceleration)
@@ -437,11 +441,13 @@ class RtdeBackend(RobotBackend):
                                 'or the control script stopped)')
 
     def hold(self):
+        """Leave servo/speed mode once; the controller then holds its position."""
         # Leave servo/speed mode once; the controller then holds its position.
         if self._mode is not None and self._fault is None:
             self.stop()
 
     def stop(self):
+        """Stop with servoStop / speedStop at ``stop_deceleration``."""
         if self.control is None or self._fault is not None:
             self._mode = None
             return
@@ -452,6 +458,7 @@ class RtdeBackend(RobotBackend):
         self._mode = None
 
     def wait_period(self):
+        """Wait for the end of the control period (ur_rtde waitPeriod)."""
         if not self._connected:
             time.sleep(self.period)
             self._t_start = None
@@ -465,6 +472,7 @@ class RtdeBackend(RobotBackend):
 
     # -- extras -------------------------------------------------------------------------------
     def zero_ft_sensor(self):
+        """Zero the F/T sensor (zeroFtSensor)."""
         self._require_ok('zeroFtSensor')
         self.control.zeroFtSensor()
 
@@ -475,6 +483,7 @@ class RtdeBackend(RobotBackend):
         self.control.setPayload(self.payload_mass, self.payload_cog)
 
     def set_gripper(self, position):
+        """Move the Robotiq gripper to ``position`` (0 closed ... 1 open)."""
         if self.gripper is None:
             raise RuntimeError('no Robotiq gripper configured (rtde.gripper.enabled is false)')
         self.gripper.move(position)

@@ -51,6 +51,7 @@ class TrajectoryStreamer:
 
     @property
     def duration(self):
+        """Trajectory duration [s]."""
         return self.interpolator.duration
 
     @property

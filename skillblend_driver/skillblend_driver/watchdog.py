@@ -31,6 +31,7 @@ class CommandWatchdog:
         self._last = self._clock()
 
     def disarm(self):
+        """No command pending: the watchdog cannot expire until the next :meth:`kick`."""
         self._last = None
 
     def expired(self):

@@ -33,7 +33,7 @@ def spun_parent():
     def spin():
         try:
             executor.spin()
-        except Exception as exc:  # noqa: BLE001 - the test reports what killed the spin
+        except Exception as exc:
             errors.append(exc)
 
     def publish():

@@ -77,11 +77,13 @@ class QuaternionDMP:
     alpha_x: float = DEFAULT_ALPHA_X
 
     def to_arrays(self):
+        """The model as named arrays (for the skill library's npz)."""
         return {'weights': self.weights, 'q0': self.q0, 'goal': self.goal,
                 'params': np.array([self.tau, self.dt, self.alpha_y, self.beta_y, self.alpha_x])}
 
     @classmethod
     def from_arrays(cls, a):
+        """The model from :meth:`to_arrays` output (validated)."""
         w = _check(a, 'weights', 2)
         if w.shape[1] != 3:
             raise ValueError(f'orientation weights need 3 columns, got {w.shape}')
@@ -168,12 +170,14 @@ class CartesianDMP:
     orientation: QuaternionDMP
 
     def to_arrays(self):
+        """The model as named arrays (for the skill library's npz)."""
         out = {'pos_' + k: v for k, v in self.position.to_arrays().items()}
         out.update({'rot_' + k: v for k, v in self.orientation.to_arrays().items()})
         return out
 
     @classmethod
     def from_arrays(cls, a):
+        """The model from :meth:`to_arrays` output (validated)."""
         pos = DMP.from_arrays({k[4:]: a[k] for k in a if k.startswith('pos_')})
         if pos.n_dims != 3:
             raise ValueError('the position DMP must have 3 dimensions')

@@ -143,10 +143,12 @@ class DMP:
 
     @property
     def n_dims(self):
+        """Number of dimensions."""
         return self.weights.shape[1]
 
     @property
     def n_basis(self):
+        """Basis functions per dimension."""
         return self.weights.shape[0]
 
     def to_arrays(self):

@@ -30,9 +30,11 @@ class GMM:
 
     @property
     def n_components(self):
+        """Number of components K."""
         return self.priors.shape[0]
 
     def to_arrays(self):
+        """The model as named arrays (for the skill library's npz)."""
         return {'priors': self.priors, 'means': self.means, 'covariances': self.covariances}
 
     @classmethod
@@ -202,7 +204,7 @@ def _cholesky_all(covs):
 
 
 def _log_weighted(X, priors, means, chols):
-    """log prior + log N for all components at once, shape (n, K)."""
+    """Log prior + log N for all components at once, shape (n, K)."""
     K, D = means.shape
     # W_k = L_k^-T so that ||(x - mu_k) W_k||^2 is the Mahalanobis distance.
     W = np.stack([linalg.solve_triangular(L, np.eye(D), lower=True).T for L in chols])   # (K, D, D)

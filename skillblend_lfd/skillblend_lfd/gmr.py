@@ -50,6 +50,7 @@ class GMR:
 
     @property
     def n_outputs(self):
+        """Number of output dimensions."""
         return len(self.outputs)
 
     def predict(self, x, covariance=True):

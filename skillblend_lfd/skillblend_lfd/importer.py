@@ -101,6 +101,7 @@ def import_recordings(input_dir, output_dir, rate=500.0, storage='mcap', log=pri
 
 
 def main(argv=None):
+    """Entry point of `skillblend-import`; returns the exit code."""
     parser = argparse.ArgumentParser(
         prog='skillblend-import',
         description='Convert text demo recordings (<Skill>/<n>/record_j.txt, record_tcp.txt, force.txt) '

@@ -36,6 +36,7 @@ class SkillError(ValueError):
 
 
 def check_name(name):
+    """Return ``name`` if it is a safe skill name (one path component), else raise SkillError."""
     if not isinstance(name, str) or not NAME_PATTERN.match(name) or '..' in name:
         raise SkillError(f'invalid skill name {name!r}: use 1-64 letters, digits, "_", "-", "." '
                          'starting with a letter or digit')
@@ -70,6 +71,7 @@ class Skill:
 
     @property
     def methods(self):
+        """The learned methods, sorted."""
         return sorted(self.models)
 
     def info(self):
@@ -97,6 +99,7 @@ class SkillLibrary:
                     self.errors.append(f'{entry.name}: {exc}')
 
     def get(self, name):
+        """The skill ``name``; SkillError naming the known ones otherwise."""
         if name not in self.skills:
             raise SkillError(f'unknown skill {name!r}; known: {sorted(self.skills) or "none"}')
         return self.skills[name]

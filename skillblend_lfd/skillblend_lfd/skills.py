@@ -88,17 +88,21 @@ class JointDMPSkill:
         self.duration, self.dt = dmp.tau, dmp.dt
 
     def start_goal(self):
+        """Start and goal configuration [rad] (6,) as learned (goal None when not fixed)."""
         return self.dmp.y0, self.dmp.goal
 
     def generate(self, start=None, goal=None, duration=None, dt=None):
+        """Generate the skill: optional start/goal [rad] (6,), duration [s], dt [s]; a :class:`Trajectory`."""
         t, q, qd, qdd = self.dmp.rollout(start, goal, duration, dt)
         return Trajectory(t, q, qd, qdd)
 
     def to_arrays(self):
+        """The model as named arrays (for the skill library's npz)."""
         return self.dmp.to_arrays()
 
     @classmethod
     def from_arrays(cls, a):
+        """The model from :meth:`to_arrays` output (validated)."""
         return cls(DMP.from_arrays(a))
 
 
@@ -110,9 +114,11 @@ class CartesianDMPSkill:
         self.duration, self.dt = dmp.position.tau, dmp.position.dt
 
     def start_goal(self):
+        """Start and goal configuration [rad] (6,) as learned (goal None when not fixed)."""
         return self.q_start, self.q_goal
 
     def generate(self, start=None, goal=None, duration=None, dt=None):
+        """Generate the skill: optional start/goal [rad] (6,), duration [s], dt [s]; a :class:`Trajectory`."""
         q_start = self.q_start if start is None else np.asarray(start, float)
         pose_start = None if start is None else ur5e.flange_pose(q_start)
         pose_goal = None if goal is None else ur5e.flange_pose(goal)
@@ -121,12 +127,14 @@ class CartesianDMPSkill:
         return Trajectory(t, q, *_derivatives(t, q))
 
     def to_arrays(self):
+        """The model as named arrays (for the skill library's npz)."""
         a = self.dmp.to_arrays()
         a.update(q_start=self.q_start, q_goal=self.q_goal)
         return a
 
     @classmethod
     def from_arrays(cls, a):
+        """The model from :meth:`to_arrays` output (validated)."""
         return cls(CartesianDMP.from_arrays(a), _check(a, 'q_start', 1, (6,)), _check(a, 'q_goal', 1, (6,)))
 
 
@@ -177,12 +185,14 @@ class GMRSkill:
         return out
 
     def start_goal(self):
+        """Start and goal configuration [rad] (6,) as learned (goal None when not fixed)."""
         if self.space == 'joint':
             ends = self.mean(np.array([0.0, 1.0]))[0]
             return ends[0], ends[1]
         return self.q_start, None
 
     def generate(self, start=None, goal=None, duration=None, dt=None):
+        """Generate the skill: optional start/goal [rad] (6,), duration [s], dt [s]; a :class:`Trajectory`."""
         duration = self.duration if duration is None else float(duration)
         dt = self.dt if dt is None else float(dt)
         t = time_grid(duration, dt)
@@ -210,6 +220,7 @@ class GMRSkill:
         return Trajectory(t, q, *_derivatives(t, q), cov_q)
 
     def to_arrays(self):
+        """The model as named arrays (for the skill library's npz)."""
         a = self.gmm.to_arrays()
         a['params'] = np.array([self.duration, self.dt, self.smoothing])
         if self.space == 'cartesian':

@@ -152,7 +152,7 @@ def open_viewer(model, data, flange_site, show_ui=False):
     before = set(threading.enumerate())
     try:
         handle = mujoco.viewer.launch_passive(model, data, show_left_ui=show_ui, show_right_ui=show_ui)
-    except Exception as exc:  # noqa: BLE001 - GLFW errors surface as plain exceptions
+    except Exception as exc:
         return None, f'the viewer could not open a window: {exc}'
     started = [t for t in threading.enumerate() if t not in before]
     viewer = LiveViewer(handle, started[0] if started else None, flange_site)
