@@ -26,6 +26,7 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa:
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_srvs.srv import SetBool  # noqa: E402
 
 from skillblend_driver import conversions, ur5e  # noqa: E402
 from skillblend_msgs.action import ExecuteTrajectory  # noqa: E402
@@ -115,7 +116,13 @@ def main():
                 driver.stop()
                 spin_for(node, 1.0)
 
-        # 2. Watchdog stop latency.
+        # 2. Watchdog stop latency (twists are obeyed only while enabled, as by the teaching path).
+        enable = node.create_client(SetBool, '/driver/enable_twist')
+        if not enable.wait_for_service(timeout_sec=10.0):
+            print('/driver/enable_twist not offered')
+            return 1
+        future = enable.call_async(SetBool.Request(data=True))
+        spin_for(node, 5.0, until=future.done)
         pub = node.create_publisher(TwistStamped, '/cmd_twist', 10)
         latencies = []
         for k in range(10):

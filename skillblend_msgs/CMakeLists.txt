@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TrajectoryMetrics.msg"
   "msg/SkillInfo.msg"
   "msg/RobotStatus.msg"
+  "msg/GripperStatus.msg"
   "srv/LearnSkill.srv"
   "srv/GenerateSkill.srv"
   "srv/ListSkills.srv"

@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from skillblend_driver import robot_status, ur5e
+from skillblend_driver import robot_status
 from skillblend_driver.robot_interface import CommandRefusedError, SetpointError
 from skillblend_driver.trajectory_streamer import TrajectoryStreamer
 from skillblend_driver.watchdog import CommandWatchdog
@@ -73,52 +73,6 @@ class LoopOptions:
     goal_tolerance: float = 0.01
     goal_time: float = 0.5
     workspace: object = None
-
-
-class TrajectoryJob:
-    """One trajectory execution, shared between the action callback and the loop.
-
-    Parameters
-    ----------
-    trajectory : skillblend_driver.trajectory_check.CheckedTrajectory
-    """
-
-    def __init__(self, trajectory, start_q=None):
-        self.trajectory = trajectory
-        #: Where the check assumed streaming starts [rad], shape (6,), or None (not checked).
-        self.start_q = None if start_q is None else np.asarray(start_q, dtype=float).copy()
-        self.streamer = None
-        self.speed_scaling = 1.0
-        #: max over joints |measured - last point| [rad] at the end, None before the end
-        self.goal_error = None
-        self._settle_steps = 0
-        self.status = 'pending'  # running, succeeded, aborted, canceled
-        self.message = ''
-        self.done = threading.Event()
-        self.cancel_requested = False
-        self.executed_t, self.executed_q, self.executed_qd = [], [], []
-        #: backend clock [s] (sim time; the RTDE controller's timestamp) of the first executed sample
-        self.start_time = None
-
-    def feedback(self):
-        """(progress 0..1, time_from_start [s], tracking_error [rad], speed_scaling 0..1) of the last cycle."""
-        s = self.streamer
-        if s is None:
-            return 0.0, 0.0, 0.0, self.speed_scaling
-        return s.progress, min(s.time, s.duration), s.tracking_error, self.speed_scaling
-
-    @property
-    def max_tracking_error(self):
-        return 0.0 if self.streamer is None else self.streamer.max_tracking_error
-
-    def executed(self):
-        """Measured ``(t, q, qd)`` at every control step: shapes (m,), (m, 6), (m, 6)."""
-        return (np.array(self.executed_t), np.array(self.executed_q).reshape(-1, 6),
-                np.array(self.executed_qd).reshape(-1, 6))
-
-    def _finish(self, status, message):
-        self.status, self.message = status, message
-        self.done.set()
 
 
 class ControlLoop:
@@ -504,26 +458,10 @@ class ControlLoop:
 
     def _settle(self, job, state):
         """After the last setpoint: succeed within goal_tolerance, else hold up to goal_time."""
-        streamer, options = job.streamer, self.options
-        goal = streamer.setpoint(streamer.duration)
-        errors = np.abs(np.asarray(state.q, dtype=float) - goal)
-        job.goal_error = float(errors.max())
-        if job.goal_error <= options.goal_tolerance:
-            self.backend.hold()
-            self._end_job(job, 'succeeded', f'executed {streamer.duration:.3f} s in {job.executed_t[-1]:.3f} s, '
-                                            f'goal error {job.goal_error:.4f} rad (goal_tolerance '
-                                            f'{options.goal_tolerance:.4f} rad), max tracking error '
-                                            f'{streamer.max_tracking_error:.4f} rad')
-            return
-        if job._settle_steps * self.backend.period >= options.goal_time:
-            j = int(np.argmax(errors))
-            self.backend.hold()
-            self._end_job(job, 'aborted', f'goal not reached: {ur5e.JOINT_NAMES[j]} is {errors[j]:.4f} rad from the '
-                                          f'last point {options.goal_time:.3f} s after the end (goal_tolerance '
-                                          f'{options.goal_tolerance:.4f} rad)')
-            return
-        job._settle_steps += 1
         self.backend.hold()
+        outcome = job.settle(state.q, self.options.goal_tolerance, self.options.goal_time, self.backend.period)
+        if outcome is not None:
+            self._end_job(job, *outcome)
 
     def _apply_external_wrench(self):
         if not hasattr(self.backend, 'object_poses'):

@@ -2,7 +2,7 @@
 
 Translation only: parameters and messages in, :class:`~skillblend_driver.control_loop.ControlLoop`
 (the 500 Hz control thread) underneath. Topics: ``/joint_states``, ``/tcp_pose``, ``/wrench``,
-``~/robot_status`` out, ``/cmd_twist`` in (speedL, watchdog, only while ``~/enable_twist`` is on);
+``~/robot_status``, ``~/gripper_status`` out, ``/cmd_twist`` in (speedL, watchdog, only while ``~/enable_twist`` is on);
 sim only: ``/sim/external_wrench`` in and ``/sim/{peg,object_a,object_b}_pose`` out. Action
 ``~/execute_trajectory``, services ``~/stop``, ``~/set_gripper``, ``~/zero_ft_sensor``,
 ``~/enable_twist``; sim only ``~/reset_sim``, ``~/sim/set_fault``.
@@ -23,13 +23,14 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from skillblend_driver import conversions, robot_status, ur5e
-from skillblend_driver.control_loop import ControlLoop, LoopOptions, TrajectoryJob
+from skillblend_driver.control_loop import ControlLoop, LoopOptions
 from skillblend_driver.node_main import spin_node
 from skillblend_driver.subscriber_node import SubscriberNode
 from skillblend_driver.trajectory_check import TrajectoryError, check_trajectory
+from skillblend_driver.trajectory_job import TrajectoryJob
 from skillblend_driver.workspace import Workspace
 from skillblend_msgs.action import ExecuteTrajectory
-from skillblend_msgs.msg import RobotStatus
+from skillblend_msgs.msg import GripperStatus, RobotStatus
 from skillblend_msgs.srv import SetGripper, SetSimFault
 
 # (name, default, description, changeable at run time)
@@ -165,7 +166,9 @@ class DriverNode(Node):
                               rt_priority=self.p['rt_priority'], goal_tolerance=self.p['goal_tolerance'],
                               goal_time=self.p['goal_time'], workspace=workspace)
         self.status_pub = self.create_publisher(RobotStatus, '~/robot_status', 10)
+        self.gripper_pub = self.create_publisher(GripperStatus, '~/gripper_status', 10)
         self._status = RobotStatus()
+        self._gripper = GripperStatus()
         self._status_key = None
         self._next_status = 0.0
         self.loop = ControlLoop(self.backend, options, on_state=self.publish_state,
@@ -239,7 +242,8 @@ class DriverNode(Node):
         """~/robot_status at status_rate, and at once when anything in it changes."""
         fault = state.fault
         key = (state.robot_mode, state.safety_mode, state.program_running, round(state.speed_scaling, 3),
-               state.connected, fault, self.loop.twist_enabled)
+               state.connected, fault, self.loop.twist_enabled, round(state.gripper, 3), state.gripper_object,
+               state.gripper_fault)
         now = time.monotonic()
         if key == self._status_key and now < self._next_status:
             return
@@ -255,6 +259,11 @@ class DriverNode(Node):
         msg.ready, msg.fault = fault is None, fault or ''
         msg.twist_enabled = self.loop.twist_enabled
         self._publish(self.status_pub, msg)
+        gripper = self._gripper
+        gripper.header.stamp = stamp
+        gripper.position, gripper.object_detected = float(state.gripper), bool(state.gripper_object)
+        gripper.fault = state.gripper_fault
+        self._publish(self.gripper_pub, gripper)
 
     def _state_stamp(self, state):
         """Header stamp of a state sample.

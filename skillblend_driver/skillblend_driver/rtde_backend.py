@@ -36,6 +36,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from skillblend_driver import robot_status
+from skillblend_driver.gripper_poller import GripperPoller
 from skillblend_driver.robot_interface import CommandRefusedError, RobotBackend, RobotState, check_setpoint_step
 
 RTDE_PORT = 30004
@@ -247,6 +248,7 @@ class RtdeBackend(RobotBackend):
         self.watchdog_frequency = float(watchdog_frequency)
         self.stop_deceleration = float(stop_deceleration)
         self.gripper = gripper
+        self._gripper_poller = None if gripper is None else GripperPoller(gripper)
         if not 0 <= int(rt_priority) <= 99:
             raise ValueError(f'rt_priority must be in [0, 99], got {rt_priority}')
         tcp_offset = [float(v) for v in tcp_offset]
@@ -291,6 +293,7 @@ class RtdeBackend(RobotBackend):
         if self.gripper is not None:
             self.gripper.connect()
             self.gripper.activate()
+            self._gripper_poller.start()
         self._mode, self._t_start, self._fault, self._connected = None, None, None, True
 
     def _configure(self):
@@ -349,6 +352,7 @@ class RtdeBackend(RobotBackend):
                 pass
             self.receive = None
         if self.gripper is not None:
+            self._gripper_poller.stop()
             self.gripper.disconnect()
         self._fault, self._connected = 'not connected', False
 
@@ -384,7 +388,6 @@ class RtdeBackend(RobotBackend):
             tcp_position=pose[:3],
             tcp_quaternion=Rotation.from_rotvec(pose[3:]).as_quat(),
             wrench=np.asarray(self.receive.getActualTCPForce(), dtype=float),
-            gripper=self._last_state.gripper if self._last_state is not None else 1.0,
             robot_mode=int(self.receive.getRobotMode()),
             safety_mode=safety_mode,
             program_running=bool(self.control.isProgramRunning()),
@@ -392,6 +395,10 @@ class RtdeBackend(RobotBackend):
                                         0.0, 1.0)),
             connected=True,
         )
+        if self._gripper_poller is not None:  # measured, polled off this thread
+            reading = self._gripper_poller.latest
+            state.gripper, state.gripper_object, state.gripper_fault = (reading.position, reading.object_detected,
+                                                                        reading.fault)
         # Commands resume only once the fault is cleared (on the pendant) and the script runs.
         self._fault = state.fault
         if self._fault is not None:
@@ -477,6 +484,4 @@ class RtdeBackend(RobotBackend):
     def set_gripper(self, position):
         if self.gripper is None:
             raise RuntimeError('no Robotiq gripper configured (rtde.gripper.enabled is false)')
-        self.gripper.move(position)
-        if self._last_state is not None:
-            self._last_state.gripper = float(position)
+        self.gripper.move(position)  # the state reports the measured opening (GripperPoller)

@@ -11,9 +11,10 @@ import pytest
 from test_rtde_backend import make_backend
 
 from skillblend_driver import ur5e
-from skillblend_driver.control_loop import ControlLoop, LoopOptions, TrajectoryJob
+from skillblend_driver.control_loop import ControlLoop, LoopOptions
 from skillblend_driver.robot_interface import RobotBackend, RobotState
 from skillblend_driver.trajectory_check import check_trajectory
+from skillblend_driver.trajectory_job import TrajectoryJob
 
 
 class Follower(RobotBackend):

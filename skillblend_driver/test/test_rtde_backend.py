@@ -554,3 +554,67 @@ def test_no_data_yet_counts_as_not_connected():
     assert not state.connected
     with pytest.raises(RuntimeError, match='lost'):
         backend.servo_j(ur5e.HOME)
+
+
+class FakeGripper:
+    """The gripper client's contract: ``status()`` with the MEASURED opening, OBJ and fault."""
+
+    def __init__(self):
+        import dataclasses
+
+        self.commanded = None
+        self.measured = 0.7
+        self.object = True
+        self._status = dataclasses.make_dataclass('Status', ['position', 'object_detected', 'fault'])
+
+    def connect(self):
+        pass
+
+    def activate(self):
+        pass
+
+    def disconnect(self):
+        pass
+
+    def move(self, position):
+        self.commanded = position
+
+    def status(self):
+        return self._status(self.measured, self.object, '')
+
+
+def test_the_state_reports_the_measured_gripper_opening_not_the_commanded_one():
+    gripper = FakeGripper()
+    backend, _, _ = make_backend(gripper=gripper)
+    backend.set_gripper(0.0)  # commanded closed; it stopped on an object at 0.7
+    assert gripper.commanded == 0.0
+    deadline = time.monotonic() + 5.0
+    while backend.read_state().gripper != 0.7 and time.monotonic() < deadline:
+        time.sleep(0.02)  # the poller's thread reads it at 10 Hz
+    state = backend.read_state()
+    assert state.gripper == 0.7 and state.gripper_object and state.gripper_fault == ''
+    backend.disconnect()
+
+
+def test_the_gripper_poller_reports_a_failed_read_as_a_fault():
+    from skillblend_driver.gripper_poller import GripperPoller, read_gripper
+
+    class Broken(FakeGripper):
+        def status(self):
+            raise OSError('connection reset')
+
+    class Old:  # a client without status(): position() and object_detected()
+        def position(self):
+            return 0.25
+
+        def object_detected(self):
+            return False
+
+    assert read_gripper(Old()).position == 0.25
+    poller = GripperPoller(Broken(), rate=100.0)
+    poller.start()
+    deadline = time.monotonic() + 5.0
+    while not poller.latest.fault and time.monotonic() < deadline:
+        time.sleep(0.01)
+    poller.stop()
+    assert 'connection reset' in poller.latest.fault

@@ -109,6 +109,7 @@ class SimBackend(RobotBackend):
         self._kv = -m.actuator_biasprm[self._act, 2].copy()
         self._gripper_act = m.actuator(scene.GRIPPER_ACTUATOR).id
         self._gripper_qadr = m.jnt_qposadr[m.joint(scene.GRIPPER_JOINT).id]
+        self._gripper_vadr = m.jnt_dofadr[m.joint(scene.GRIPPER_JOINT).id]
         self._flange = m.site(scene.FLANGE_SITE).id
         self._ft_site = m.site(scene.FT_SITE).id
         self._force_adr = m.sensor_adr[m.sensor(scene.FORCE_SENSOR).id]
@@ -227,11 +228,13 @@ class SimBackend(RobotBackend):
         """Current :class:`RobotState` (sim time; the wrench lags the state by one step)."""
         d = self.data
         position, quaternion = self.tcp_pose()
-        opening = 1.0 - d.qpos[self._gripper_qadr] / _GRIPPER_TRAVEL
+        opening = float(np.clip(1.0 - d.qpos[self._gripper_qadr] / _GRIPPER_TRAVEL, 0.0, 1.0))
+        # As the 2F-85's OBJ: the fingers stopped (slow) before reaching the commanded opening.
+        grasping = abs(d.qvel[self._gripper_vadr]) < 0.05 and abs(opening - self._gripper_cmd) > 0.05
         f = self.faults
         return RobotState(time=float(d.time), q=d.qpos[self._qadr].copy(), qd=d.qvel[self._vadr].copy(),
                           tcp_position=position, tcp_quaternion=quaternion, wrench=self.wrench(),
-                          gripper=float(np.clip(opening, 0.0, 1.0)), robot_mode=f.robot_mode,
+                          gripper=opening, gripper_object=bool(grasping), robot_mode=f.robot_mode,
                           safety_mode=f.safety_mode, program_running=f.program_running,
                           speed_scaling=self._speed_slider, connected=self._connected)
 

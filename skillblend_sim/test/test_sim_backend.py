@@ -353,6 +353,7 @@ def test_gripper_closes_and_opens(backend):
     backend.set_gripper(0.0)
     _hold(backend, 1.0)
     assert backend.read_state().gripper < 0.05
+    assert not backend.read_state().gripper_object  # closed on nothing: it reached the command
     backend.set_gripper(1.0)
     _hold(backend, 1.0)
     assert backend.read_state().gripper > 0.95
@@ -403,8 +404,8 @@ class _CountingSim(SimBackend):
 
 
 def _cosine_job(q0, delta, duration, current):
-    from skillblend_driver.control_loop import TrajectoryJob
     from skillblend_driver.trajectory_check import check_trajectory
+    from skillblend_driver.trajectory_job import TrajectoryJob
 
     t = np.linspace(0.0, duration, int(duration * 50) + 1)
     w = np.pi / duration

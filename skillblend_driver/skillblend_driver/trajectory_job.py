@@ -1,0 +1,75 @@
+"""One trajectory execution, shared between the action callback and the control loop."""
+import threading
+
+import numpy as np
+
+from skillblend_driver import ur5e
+
+
+class TrajectoryJob:
+    """One trajectory execution, shared between the action callback and the loop.
+
+    Parameters
+    ----------
+    trajectory : skillblend_driver.trajectory_check.CheckedTrajectory
+    """
+
+    def __init__(self, trajectory, start_q=None):
+        self.trajectory = trajectory
+        #: Where the check assumed streaming starts [rad], shape (6,), or None (not checked).
+        self.start_q = None if start_q is None else np.asarray(start_q, dtype=float).copy()
+        self.streamer = None
+        self.speed_scaling = 1.0
+        #: max over joints |measured - last point| [rad] at the end, None before the end
+        self.goal_error = None
+        self._settle_steps = 0
+        self.status = 'pending'  # running, succeeded, aborted, canceled
+        self.message = ''
+        self.done = threading.Event()
+        self.cancel_requested = False
+        self.executed_t, self.executed_q, self.executed_qd = [], [], []
+        #: backend clock [s] (sim time; the RTDE controller's timestamp) of the first executed sample
+        self.start_time = None
+
+    def feedback(self):
+        """(progress 0..1, time_from_start [s], tracking_error [rad], speed_scaling 0..1) of the last cycle."""
+        s = self.streamer
+        if s is None:
+            return 0.0, 0.0, 0.0, self.speed_scaling
+        return s.progress, min(s.time, s.duration), s.tracking_error, self.speed_scaling
+
+    @property
+    def max_tracking_error(self):
+        return 0.0 if self.streamer is None else self.streamer.max_tracking_error
+
+    def executed(self):
+        """Measured ``(t, q, qd)`` at every control step: shapes (m,), (m, 6), (m, 6)."""
+        return (np.array(self.executed_t), np.array(self.executed_q).reshape(-1, 6),
+                np.array(self.executed_qd).reshape(-1, 6))
+
+    def settle(self, q, goal_tolerance, goal_time, period):
+        """One period after the last setpoint with the arm at ``q`` [rad], shape (6,).
+
+        Returns
+        -------
+        (status, message) or None
+            'succeeded' once every joint is within ``goal_tolerance`` [rad] of the last point,
+            'aborted' when that has not happened ``goal_time`` [s] after the end, None to wait on.
+        """
+        streamer = self.streamer
+        errors = np.abs(np.asarray(q, dtype=float) - streamer.setpoint(streamer.duration))
+        self.goal_error = float(errors.max())
+        if self.goal_error <= goal_tolerance:
+            return 'succeeded', (f'executed {streamer.duration:.3f} s in {self.executed_t[-1]:.3f} s, goal error '
+                                 f'{self.goal_error:.4f} rad (goal_tolerance {goal_tolerance:.4f} rad), max tracking '
+                                 f'error {streamer.max_tracking_error:.4f} rad')
+        if self._settle_steps * period >= goal_time:
+            j = int(np.argmax(errors))
+            return 'aborted', (f'goal not reached: {ur5e.JOINT_NAMES[j]} is {errors[j]:.4f} rad from the last point '
+                               f'{goal_time:.3f} s after the end (goal_tolerance {goal_tolerance:.4f} rad)')
+        self._settle_steps += 1
+        return None
+
+    def _finish(self, status, message):
+        self.status, self.message = status, message
+        self.done.set()
