@@ -308,8 +308,12 @@ class RtdeBackend(RobotBackend):
         if self.control is None or not self._connected:
             return False
         try:
-            return bool(self.control.reuploadScript())
-        except RuntimeError:
+            if not self.control.reuploadScript():
+                return False
+            # a new script starts with the installation's TCP and no watchdog: set them again
+            self._configure()
+            return True
+        except (RuntimeError, ConnectionError):
             return False
 
     def reconnect(self):

@@ -278,7 +278,9 @@ def test_protective_stop_blocks_commands_until_cleared_and_the_script_reuploaded
     assert not state.protective_stop and 'control script is not running' in state.fault
     with pytest.raises(RuntimeError, match='script'):
         backend.servo_j(ur5e.HOME)
-    assert backend.restart_script() and control.names()[-1] == 'reuploadScript'
+    assert backend.restart_script()
+    # re-uploaded, then the TCP and the watchdog set again (a new script starts without them)
+    assert control.names()[-3:] == ['reuploadScript', 'setTcp', 'setWatchdog']
     assert backend.read_state().fault is None
     backend.servo_j(ur5e.HOME)
     assert control.names()[-1] == 'servoJ'
