@@ -202,7 +202,8 @@ def _learn_gmr(series, dt, o, notes):
         raw, cov = model.gmr.predict(grid)
         sd = np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
         dev = np.abs(model.mean(grid)[0] - raw) / sd
-        notes.append(f'minimum-jerk fit (time constant {o.smoothing:g} s) inside the Sigma(t) tube: '
+        notes.append(f'minimum-jerk fit (time constant {model.effective_smoothing:.3g} s of {o.smoothing:g} s) '
+                     f'inside the Sigma(t) tube: '
                      f'RMS {np.sqrt(np.mean(dev ** 2)):.2f} sigma, max {dev.max():.2f} sigma from the GMR mean')
     errors = []
     for p, y in zip(phases, outputs):

@@ -14,8 +14,8 @@ and, for GMR, the conditional covariance Sigma(t). Models:
 GMR smoothing: the GMR mean switches slope where the component responsibilities hand over;
 with ``smoothing`` T > 0 [s] the skill follows instead the minimum-jerk fit of the mean inside
 the Sigma(t) tube (:func:`skillblend_lfd.smoothing.min_jerk_spline` over phase with the time
-constant T / taught duration and weights 1 / sigma_j^2(s)), at rest at both ends. Sigma(t) is the
-GMR's. Velocities and accelerations are the spline's exact derivatives.
+constant T / taught duration and weights 1 / sigma_j^2(s)), at rest at both ends, within
+TUBE_SIGMAS standard deviations of the mean (T is reduced where needed). Sigma(t) is the GMR's. Velocities and accelerations are the spline's exact derivatives.
 
 Samples are exactly ``dt`` apart: the duration is rounded to a multiple of ``dt``.
 
@@ -39,6 +39,10 @@ from skillblend_lfd.smoothing import min_jerk_spline
 
 #: Phase samples per second of taught duration on which the GMR mean is smoothed (>= 201).
 SMOOTHING_SAMPLES_PER_SECOND = 100
+#: The smoothed GMR path stays within this many standard deviations of the GMR mean, per joint
+#: and phase: where the fit at the skill's time constant would leave it, the time constant is
+#: reduced by sqrt(2) steps until it does not.
+TUBE_SIGMAS = 1.0
 
 
 def min_jerk_blend(s):
@@ -143,6 +147,7 @@ class GMRSkill:
         self.q_start = None if q_start is None else np.asarray(q_start, float)
         self.gmr = GMR(gmm, inputs=(0,))
         self._spline = None
+        self.effective_smoothing = None    # [s] the time constant inside the tube, once fitted
 
     def _pose(self, y):
         quat = (Rotation.from_rotvec(y[:, 3:]) * Rotation.from_quat(self.quat_ref)).as_quat()
@@ -160,12 +165,7 @@ class GMRSkill:
         s = np.asarray(s, dtype=float)
         if self.smoothing > 0:
             if self._spline is None:
-                n = max(int(round(self.duration * SMOOTHING_SAMPLES_PER_SECOND)) + 1, 201)
-                grid = np.linspace(0.0, 1.0, n)
-                m, cov = self.gmr.predict(grid)
-                var = np.diagonal(cov, axis1=1, axis2=2)
-                self._spline = min_jerk_spline(grid, m, self.smoothing / self.duration,
-                                               weights=1.0 / np.maximum(var, 1e-12))
+                self._spline, self.effective_smoothing = self._tube_fit()
             sc = np.clip(s, 0.0, 1.0)
             return [self._spline.derivative(k)(sc) if k else self._spline(sc) for k in range(derivatives + 1)]
         out = [self.gmr.predict(s, covariance=False)]
@@ -175,6 +175,19 @@ class GMRSkill:
             yp, ym = self.gmr.predict(s + h, covariance=False), self.gmr.predict(s - h, covariance=False)
             out += [(yp - ym) / (2.0 * h), (yp - 2.0 * out[0] + ym) / h ** 2][:derivatives]
         return out
+
+    def _tube_fit(self):
+        """(spline over phase, time constant used [s]): the largest T <= smoothing inside the tube."""
+        n = max(int(round(self.duration * SMOOTHING_SAMPLES_PER_SECOND)) + 1, 201)
+        grid = np.linspace(0.0, 1.0, n)
+        m, cov = self.gmr.predict(grid)
+        sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2), 1e-24))
+        T = self.smoothing
+        while True:
+            spline = min_jerk_spline(grid, m, T / self.duration, weights=1.0 / sd ** 2)
+            if np.all(np.abs(spline(grid) - m) <= TUBE_SIGMAS * sd) or T < 1e-3:
+                return spline, T
+            T /= np.sqrt(2.0)
 
     def start_goal(self):
         if self.space == 'joint':
