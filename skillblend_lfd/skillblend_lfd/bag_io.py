@@ -187,13 +187,26 @@ def read_demo_bag(path, topics=(JOINT_STATES, TCP_POSE, WRENCH)):
     if WRENCH in decoded:
         demo.wrench_t = times(WRENCH) - t0
         demo.wrench = decoded[WRENCH][1]
+    check_demo(demo)
+    return demo
+
+
+def check_demo(demo):
+    """Raise BagError unless the demo's samples are finite, consistent in length and its times increase."""
+    path = demo.path
+    if demo.q.ndim != 2 or demo.t.shape != (len(demo.q),) or len(demo.q) == 0:
+        raise BagError(f'bag {path}: {demo.t.shape} times for joint states of shape {demo.q.shape}')
+    for stamps, names in (('tcp_t', ('tcp_position', 'tcp_quaternion')), ('wrench_t', ('wrench',))):
+        for name in names:
+            value = getattr(demo, name)
+            if value is not None and (getattr(demo, stamps) is None or len(value) != len(getattr(demo, stamps))):
+                raise BagError(f'bag {path}: {name} and {stamps} differ in length')
     for name in ('t', 'q', 'tcp_position', 'tcp_quaternion', 'wrench'):
         value = getattr(demo, name)
         if value is not None and not np.all(np.isfinite(value)):
             raise BagError(f'bag {path}: {name} contains NaN or inf samples')
-    if len(t) > 1 and np.any(np.diff(t) <= 0):
+    if len(demo.t) > 1 and np.any(np.diff(demo.t) <= 0):
         raise BagError(f'bag {path}: joint state times (header stamps and receive times) do not increase')
-    return demo
 
 
 def _increasing(values):
@@ -202,7 +215,8 @@ def _increasing(values):
 
 def _custom_data(path):
     try:
-        meta = yaml.safe_load((path / 'metadata.yaml').read_text())
+        # The C loader where PyYAML has it: the pure-Python one took 20 ms per metadata file.
+        meta = yaml.load((path / 'metadata.yaml').read_text(), Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
         return dict(meta['rosbag2_bagfile_information'].get('custom_data') or {})
     except Exception:
         return {}

@@ -15,7 +15,8 @@ GMR smoothing: the GMR mean switches slope where the component responsibilities 
 with ``smoothing`` T > 0 [s] the skill follows instead the minimum-jerk fit of the mean inside
 the Sigma(t) tube (:func:`skillblend_lfd.smoothing.min_jerk_spline` over phase with the time
 constant T / taught duration and weights 1 / sigma_j^2(s)), at rest at both ends, within
-TUBE_SIGMAS standard deviations of the mean (T is reduced where needed). Sigma(t) is the GMR's. Velocities and accelerations are the spline's exact derivatives.
+TUBE_SIGMAS standard deviations of the mean (T is reduced where needed). Sigma(t) is the GMR's.
+Velocities and accelerations are the spline's exact derivatives.
 
 Samples are exactly ``dt`` apart: the duration is rounded to a multiple of ``dt``.
 
