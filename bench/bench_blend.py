@@ -129,9 +129,9 @@ def bench_retime(skills):
     print('\n--- 2. Retiming along the same path: retime (toppra + jerk smoothing) vs toppra alone')
     toppra.setup_logging('WARNING')
     limits = Limits.ur5e()
-    s = np.linspace(0, 1, 2001)[:, None]
+    s = np.linspace(0, 1, 4001)[:, None]
     x = s - np.sin(2 * np.pi * s) / (2 * np.pi)
-    paths = {'curved path (4 s taught)': ur5e.HOME + np.hstack([0.8 * x, 0.3 * np.sin(np.pi * x), -0.5 * x ** 2,
+    paths = {'curved path (8 s taught)': ur5e.HOME + np.hstack([0.8 * x, 0.3 * np.sin(np.pi * x), -0.5 * x ** 2,
                                                                  0.2 * x, 0 * x, 0.6 * x])}
     paths.update({f'{k[0]} {k[1]} (real)': sk.q for k, sk in skills.items()})
     print(f'{"path":26s} {"taught":>7s} {"retime":>7s} {"toppra":>7s} {"ret/toppra":>10s} {"ret/taught":>10s} '

@@ -1,10 +1,10 @@
 """Replay a sampled skill along its own path as fast as (v, a, j) allow (toppra, then jerk smoothing).
 
-1. The path is the skill's samples as a cubic spline in their joint-space arc length s (well
-   conditioned where the skill rests, unlike its taught time), so every retimed sample lies on
-   the skill's own path.
+1. The path is the skill's samples as a cubic spline in their taught time s (so ``q(s)`` is the
+   skill itself and every retimed sample lies on it).
 2. TOPP-RA (``toppra``, Pham and Pham 2018) finds the fastest path speed ṡ(s) from rest to rest
-   under the joint velocity and acceleration limits (times a margin), on a grid of knots.
+   under the joint velocity and acceleration limits (times a margin), on a grid of knots, with
+   the speed also capped where the path's own third derivative would exceed the jerk limit.
 3. That speed profile, piecewise constant in s̈ (jerk unbounded), is sampled in time and
    smoothed with a moving average ``2 a / j`` long: s̈ becomes continuous with a bounded rate
    of change, the area under ṡ (the path length) is kept exactly, and the move takes one
@@ -29,6 +29,8 @@ GRID_DT = 0.02
 FIRST_MARGIN = 0.95
 MARGIN_STEP = 0.9
 MAX_TRIES = 12
+#: Largest speed-up over the taught timing [1].
+MAX_SPEEDUP = 4.0
 
 
 class RetimeError(ValueError):
@@ -63,13 +65,9 @@ def retime(q, dt, limits, covariance=None):
     n = len(q)
     if n < 4:
         raise RetimeError('a skill needs at least 4 samples to be retimed')
-    step = np.linalg.norm(np.diff(q, axis=0), axis=1)
-    keep = np.concatenate([[True], step > 1e-9])
-    if keep.sum() < 4:
-        raise RetimeError('the skill does not move')
-    arc = np.concatenate([[0.0], np.cumsum(step)])[keep]
-    path = CubicSpline(arc, q[keep], bc_type='natural')
-    grid = np.linspace(0.0, arc[-1], max(int(np.ceil((n - 1) * dt / GRID_DT)), 3) + 1)
+    tau = np.arange(n) * dt
+    path = CubicSpline(tau, q, bc_type='natural')
+    grid = np.linspace(0.0, tau[-1], max(int(np.ceil(tau[-1] / GRID_DT)), 3) + 1)
     taught = np.abs(np.diff(q, n=3, axis=0)).max(axis=0) / dt ** 3
     check = dataclasses.replace(limits, jerk=np.maximum(limits.jerk, taught))
     margin = FIRST_MARGIN
@@ -85,15 +83,14 @@ def retime(q, dt, limits, covariance=None):
             if problem is None:
                 cov = None
                 if covariance is not None:
-                    idx = np.round(np.interp(s, arc, np.flatnonzero(keep))).astype(int)
-                    cov = np.asarray(covariance)[np.clip(idx, 0, n - 1)]
+                    cov = np.asarray(covariance)[np.clip(np.round(s / dt).astype(int), 0, n - 1)]
                 return out, cov
         margin *= MARGIN_STEP
     raise RetimeError(f'no retiming inside the limits ({problem})')
 
 
 def _speed_profile(path, grid, limits, margin, dt):
-    """Path positions s(t_k) [rad of arc length] at t_k = k dt, or None if TOPP-RA fails."""
+    """Path positions s(t_k) [s of taught time] at t_k = k dt, or None if TOPP-RA fails."""
     # imported when retiming is asked for: toppra costs 1.4 s of CPU to import (the node starts
     # without it)
     import toppra
@@ -101,10 +98,23 @@ def _speed_profile(path, grid, limits, margin, dt):
     import toppra.constraint
 
     toppra.setup_logging('WARNING')
-    vlim = np.stack([-limits.velocity, limits.velocity], axis=1) * margin
-    alim = np.stack([-limits.acceleration, limits.acceleration], axis=1) * margin
-    spline = toppra.SplineInterpolator(path.x, path(path.x))
-    instance = toppra.algorithm.TOPPRA([toppra.constraint.JointVelocityConstraint(vlim),
+    # A seventh, virtual coordinate equal to the taught time bounds the speed-up where the skill
+    # rests (there the joints alone do not bound the path speed and acceleration): at most
+    # MAX_SPEEDUP x the taught speed, reached in no less than a / j.
+    rise = float(np.min(limits.acceleration / limits.jerk))
+    alim = np.vstack([np.stack([-limits.acceleration, limits.acceleration], axis=1) * margin,
+                      [[-MAX_SPEEDUP / rise, MAX_SPEEDUP / rise]]])
+    spline = toppra.SplineInterpolator(path.x, np.column_stack([path(path.x), path.x]))
+
+    def vlim(s):
+        # The joint velocity limits, and the path speed at which the path's own third derivative
+        # alone reaches the jerk limit (|dq3/ds3| sdot^3 <= j), as joint velocities |dq/ds| sdot.
+        d1, d3 = np.abs(path(s, 1)), np.abs(path(s, 3))
+        sd = np.min(np.cbrt(limits.jerk * margin / np.maximum(d3, 1e-12)))
+        v = np.minimum(limits.velocity * margin, np.maximum(d1 * sd, 1e-9))
+        return np.vstack([np.stack([-v, v], axis=1), [[-MAX_SPEEDUP, MAX_SPEEDUP]]])
+
+    instance = toppra.algorithm.TOPPRA([toppra.constraint.JointVelocityConstraintVarying(vlim),
                                         toppra.constraint.JointAccelerationConstraint(alim)],
                                        spline, gridpoints=grid)
     sd = instance.compute_parameterization(0.0, 0.0)[1]

@@ -39,7 +39,7 @@ def test_trapezoid_never_exceeds_and_is_time_optimal(scale):
     assert T <= t[-1] <= T + DT + 1e-12
 
 
-def curved_path(n=2001):
+def curved_path(n=4001):
     s = np.linspace(0, 1, n)[:, None]
     x = s - np.sin(2 * np.pi * s) / (2 * np.pi)  # taught: rest to rest
     return ur5e.HOME + np.hstack([0.8 * x, 0.3 * np.sin(np.pi * x), -0.5 * x ** 2, 0.2 * x, 0 * x, 0.6 * x])
@@ -61,10 +61,10 @@ def test_retimed_path_is_the_same_path_inside_every_limit():
     # the same path: every retimed sample within 1e-3 rad of the taught polyline
     dist = np.array([np.min(np.abs(taught - x).max(axis=1)) for x in q[::5]])
     assert dist.max() <= 1e-3
-    # faster than taught (4 s), never faster than the straight line's time-optimal bound
+    # faster than taught (8 s), never faster than the straight line's time-optimal bound
     lower = max(min_time_1d(taught[-1, j] - taught[0, j], 0, 0, limits.velocity[j], limits.acceleration[j])
                 for j in range(6))
-    assert lower <= (len(q) - 1) * DT < 4.0
+    assert lower <= (len(q) - 1) * DT < 8.0
     assert np.allclose(np.abs(np.diff(q[-3:], axis=0)).max(), 0.0, atol=limits.jerk.max() * DT ** 3)
 
 
