@@ -104,7 +104,7 @@ def parse_step(text):
 
 
 def _task_from_args(args):
-    from skillblend_blend.sequencer import SequenceOptions
+    from skillblend_blend.sequencer import SequenceError, SequenceOptions
     from skillblend_bringup.task import Task, load_task, resolve_configuration
 
     if args.task:
@@ -126,7 +126,10 @@ def _task_from_args(args):
     for name in ('blend_window', 'velocity_scale', 'acceleration_scale'):
         if getattr(args, name) is not None:
             setattr(task.options, name, getattr(args, name))
-    task.options.__post_init__()
+    try:
+        task.options = task.options.resolved()
+    except SequenceError as exc:
+        raise ValueError(str(exc)) from None
     return task
 
 
