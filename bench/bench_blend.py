@@ -6,7 +6,8 @@
    its limit, the QP's does not (it has no jerk constraint), both counted.
 2. Retiming along a path (skillblend_blend.retime: toppra, jerk smoothing, post-check) against
    toppra alone on the same path and limits: duration ratio and limit violations counted
-   (targets: 0 for ours; toppra alone is jerk-unbounded and is counted for v, a only).
+   (targets: 0 for ours, against v, a and a jerk bound of the limit or the skill's own at taught
+   timing, whichever is higher; toppra alone is jerk-unbounded and is counted for v, a only).
 3. The object-B sequence home -> Up_B (dwell 1, close) -> Down_B -> Up_B (dwell 1, open) ->
    Down_B -> home, skills learned from the real recordings through the lfd core (trim_idle),
    DMP-only, GMR-only and mixed, side by side with plain concatenation (jerk-limited
@@ -18,6 +19,7 @@
    of each node, servers waited for before the first call). Target: median <= 0.5 s.
 Usage: tools/env.sh python bench/bench_blend.py
 """
+import dataclasses
 import os
 import pathlib
 import subprocess
@@ -110,6 +112,7 @@ def bench_transfers(skills):
           f'{"qp/ruck":>8s} {"viol ruck":>9s} {"viol qp":>8s}')
     for label, a, b in cases:
         wr, mv = best_of(lambda a=a, b=b: jerk_limited.move(*a, *b, limits, DT))
+        wc, _ = best_of(lambda a=a, b=b: jerk_limited.plan(*a, *b, limits, DT))
         try:
             wq, tr = best_of(lambda a=a, b=b: qp_transition.solve_transition(a[0], a[1], b[0], b[1], limits, DT,
                                                                              objective='jerk'), 1)
@@ -117,8 +120,17 @@ def bench_transfers(skills):
         except qp_transition.TransitionError as exc:
             wq, tq, vq = float('nan'), float('nan'), f'({exc})'[:20]
         print(f'{label:28s} {mv.duration:8.3f} {tq:7.3f} {tq / mv.duration:7.3f} {wr * 1e3:8.2f} {wq * 1e3:8.1f} '
-              f'{wq / wr:8.0f} {violations(mv.q, DT, limits):9d} {vq!s:>8s}')
-    print('(the QP bounds v and a only: shorter where it may jerk, its violations are jerk samples)')
+              f'{wq / wr:8.0f} {violations(mv.q, DT, move_limits(limits, a, b)):9d} {vq!s:>8s}   '
+              f'(Ruckig calculation alone {wc * 1e3:.3f} ms)')
+    print('(the QP bounds v and a only: shorter where it may jerk, its violations are jerk samples; each move is '
+          'checked against the limits raised to its boundary states, as jerk_limited.plan does)')
+
+
+def move_limits(limits, a, b):
+    """The limits a move from state ``a`` to ``b`` is planned under (jerk_limited.plan's raise)."""
+    reach = np.maximum(np.abs(a[1]) + a[2] ** 2 / (2 * limits.jerk), np.abs(b[1]) + b[2] ** 2 / (2 * limits.jerk))
+    return dataclasses.replace(limits, velocity=np.maximum(limits.velocity, reach * (1 + 1e-6) + 1e-9),
+                               acceleration=np.maximum(limits.acceleration, np.maximum(np.abs(a[2]), np.abs(b[2]))))
 
 
 def bench_retime(skills):
@@ -138,10 +150,11 @@ def bench_retime(skills):
           f'{"viol ret":>8s} {"viol toppra (v,a)":>17s}')
     for label, q in paths.items():
         taught = (len(q) - 1) * DT
+        # toppra's reference on the same geometric path, parameterised by arc length
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
         keep = np.concatenate([[True], np.diff(arc) > 1e-9])
         spline = toppra.SplineInterpolator(arc[keep], q[keep])
-        grid = np.linspace(0, arc[-1], max(int(np.ceil(taught / retime.GRID_DT)), 3) + 1)
+        grid = np.linspace(0, arc[keep][-1], max(int(np.ceil(taught / retime.GRID_DT)), 3) + 1)
         inst = toppra.algorithm.TOPPRA(
             [toppra.constraint.JointVelocityConstraint(np.stack([-limits.velocity, limits.velocity], 1)),
              toppra.constraint.JointAccelerationConstraint(np.stack([-limits.acceleration, limits.acceleration], 1))],
@@ -152,8 +165,11 @@ def bench_retime(skills):
         try:
             qr, _ = retime.retime(q, DT, limits)
             tr = (len(qr) - 1) * DT
+            # retime's contract: v, a limits; jerk the limit or the skill's own at taught timing
+            own = np.abs(np.diff(q, n=3, axis=0)).max(axis=0) / DT ** 3
+            contract = dataclasses.replace(limits, jerk=np.maximum(limits.jerk, own))
             print(f'{label:26s} {taught:7.3f} {tr:7.3f} {traj.duration:7.3f} {tr / traj.duration:10.3f} '
-                  f'{tr / taught:10.3f} {violations(qr, DT, limits):8d} {vt:17d}')
+                  f'{tr / taught:10.3f} {violations(qr, DT, contract):8d} {vt:17d}')
         except retime.RetimeError as exc:
             print(f'{label:26s} {taught:7.3f} {"-":>7s} {traj.duration:7.3f}  not retimed: {exc}; toppra '
                   f'violations {vt}')
