@@ -139,7 +139,8 @@ def test_execute_on_the_sim_driver_with_a_gripper_event(tmp_path, launch_node, r
     t_plan, q_plan, _, _ = joint_trajectory_to_arrays(res.trajectory)
     t, q, _, _ = joint_trajectory_to_arrays(res.executed)
     assert len(t) > 0.9 * len(t_plan) and np.all(np.diff(t) > 0)
-    assert res.executed_metrics.n_points == len(t)
+    # executed metrics at 50 Hz, like the plan's: positions every 20 ms over the executed span
+    assert res.executed_metrics.n_points == pytest.approx((t[-1] - t[0]) * 50 + 1, abs=1.5)
     assert res.executed_metrics.duration == pytest.approx(t[-1] - t[0])
     assert res.max_tracking_error < 0.02
     assert 'gripper close at' in res.message and res.message.endswith('done')
