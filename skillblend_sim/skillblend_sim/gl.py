@@ -47,18 +47,19 @@ def configure(backend=None):
     Returns
     -------
     str or None
-        Why rendering is off (its library is missing, or MuJoCo was already imported with another
-        backend), or None. Also kept for :func:`problem`.
+        Why rendering is off (its library is missing: kept for :func:`problem`), or that MuJoCo was
+        already imported with another backend (nothing changed), or None.
     """
     global _problem
     if backend is None:
         backend = os.environ.get('MUJOCO_GL') or OFFSCREEN
     backend = backend.lower().strip()
     if 'mujoco' in sys.modules:
+        # Too late to choose: MuJoCo runs with what it was imported with (the renderer then
+        # reports its own failure, if any); say so without blocking rendering that may work.
         current = os.environ.get('MUJOCO_GL', '')
-        _problem = None if current == backend else (
+        return None if current == backend else (
             f'MuJoCo was imported with MUJOCO_GL={current or "(unset)"} before {backend} was chosen')
-        return _problem
     _problem = missing_library(backend)
     os.environ['MUJOCO_GL'] = 'disable' if _problem else backend
     return _problem
