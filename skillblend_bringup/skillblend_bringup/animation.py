@@ -237,6 +237,7 @@ def render_animation(path, recording, label, geometry=None, fps=FPS, camera='ove
     try:
         frames[0].save(tmp, format='WEBP', save_all=True, append_images=frames[1:], duration=round(1000.0 / fps),
                        loop=0, quality=WEBP_QUALITY, method=WEBP_METHOD)
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; a report is for reading
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)

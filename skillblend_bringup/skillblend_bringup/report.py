@@ -167,7 +167,9 @@ def _animations(entries):
         return []
     lines = ['## Animations', '',
              'Rendered offscreen after the runs from the states the sim driver published while each run '
-             'executed (joint states and the peg pose), not simulated again; real time.', '']
+             'executed (joint states and the peg pose), not simulated again. Real time, except that holds '
+             'longer than a second (the arm still while the gripper service answers) are fast-forwarded: '
+             'the time on the frame is the run\'s own, marked >> meanwhile.', '']
     for e in shown:
         if e.get('animation'):
             lines += [f"### {e['name']}", '', f"![{e['name']}: animation of the executed run]({e['animation']})", '',

@@ -92,6 +92,7 @@ def write_png(path, image):
     os.close(fd)
     try:
         Image.fromarray(np.asarray(image, dtype=np.uint8)).save(tmp, format='PNG')
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; a report is for reading
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)
