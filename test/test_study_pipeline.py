@@ -23,6 +23,9 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 SKILLBLEND = ROOT / 'install' / 'skillblend_bringup' / 'lib' / 'skillblend_bringup' / 'skillblend'
 
 
+# The study runs in its own process with its own time limit (subprocess timeout below); the
+# suite's 300 s per test is for tests that run in this one.
+@pytest.mark.timeout(960)
 def test_quick_demo_runs_the_pipeline_and_reports_executed_runs(tmp_path):
     out = tmp_path / 'report'
     env = dict(os.environ)
