@@ -8,8 +8,9 @@ Order of the stages (:meth:`FtFilter.apply`):
 0. A zeroing of the sensor itself (the driver's ``zero_ft_sensor`` while teaching) is followed:
    the reading then drops within one sample to about zero whatever the load, which a hand cannot
    do (:func:`sensor_was_zeroed`); the bias is taken again from that reading, so no phantom force
-   equal to the previous reading remains. A false detection re-zeroes at a reading inside the
-   dead band, which the dead band hides.
+   equal to the resting reading remains. Only looked for when that phantom would pass the dead
+   band (a resting reading beyond it): a simulated hand may step its force, but then the bias is
+   small and left alone.
 
 1. ``w1 = raw - bias - gravity(pose)``. ``bias`` is set on enable (:meth:`FtFilter.zero`) so that
    the compensated reading is zero at the enable pose; ``gravity`` is the tool's weight
@@ -62,22 +63,29 @@ def tool_gravity_wrench(mass, cog, quaternion):
     return np.concatenate([force, np.cross(arm, force)])
 
 
-def sensor_was_zeroed(previous, raw, dead_band_force, dead_band_torque):
+def sensor_was_zeroed(previous, raw, rest, dead_band_force, dead_band_torque):
     """True if ``raw`` looks like the first reading after the sensor was zeroed.
 
-    That is: every component of ``raw`` is inside the dead band around zero, and some component
-    changed by more than its dead band since ``previous`` (a step no hand makes in one sample).
+    A zeroing makes the raw reading about zero whatever the load, so the compensated wrench
+    becomes ``-rest`` (the phantom). That matters only if ``rest`` exceeds the dead band on some
+    axis; then the signature is: every component of ``raw`` inside the dead band around zero,
+    and some component changed by more than its dead band since ``previous`` (a step no hand
+    makes in one sample).
 
     Parameters
     ----------
     previous, raw : array_like, shape (6,)
         Consecutive raw readings [N, N m].
+    rest : array_like, shape (6,)
+        The raw reading the filter takes as zero now (bias plus the tool's weight) [N, N m].
     dead_band_force, dead_band_torque : float
         [N], [N m].
     """
     previous = np.asarray(previous, dtype=float).reshape(6)
     raw = np.asarray(raw, dtype=float).reshape(6)
     band = np.array([dead_band_force] * 3 + [dead_band_torque] * 3)
+    if not np.any(np.abs(np.asarray(rest, dtype=float).reshape(6)) > band):
+        return False   # the phantom would be inside the dead band: nothing to follow
     return bool(np.all(np.abs(raw) <= band) and np.any(np.abs(raw - previous) > band))
 
 
@@ -158,7 +166,8 @@ class FtFilter:
         """Filtered wrench (6,) [N, N m] for one raw sample taken ``dt`` [s] after the previous one."""
         raw = np.asarray(raw, dtype=float).reshape(6)
         p = self.params
-        if self._previous is not None and sensor_was_zeroed(self._previous, raw, p.dead_band_force,
+        rest = self.bias + self.gravity(quaternion)
+        if self._previous is not None and sensor_was_zeroed(self._previous, raw, rest, p.dead_band_force,
                                                             p.dead_band_torque):
             self.zero(raw, quaternion)
             self.sensor_zeroings += 1

@@ -98,16 +98,31 @@ def test_zeroing_the_sensor_while_in_use_leaves_no_phantom_force():
 
 def test_a_hand_passing_through_zero_is_not_a_sensor_zeroing():
     f = FtFilter()
-    f.zero(np.zeros(6), [0, 0, 0, 1])
-    # A push from +20 N to -20 N along x in 0.5 s (0.16 N per 2 ms sample) crosses the band.
+    offset = np.array([6.0, 0, 0, 0, 0, 0])
+    f.zero(offset, [0, 0, 0, 1])
+    # A push from +20 N to -20 N along x in 0.5 s (0.16 N per 2 ms sample) crosses raw = 0.
     pushes = np.linspace(20.0, -20.0, 251)
-    out = [f.apply([x, 0, 0, 0, 0, 0], [0, 0, 0, 1], 0.002)[0] for x in pushes]
+    out = [f.apply(offset + [x, 0, 0, 0, 0, 0], [0, 0, 0, 1], 0.002)[0] for x in pushes]
     assert f.sensor_zeroings == 0
     np.testing.assert_allclose(out, dead_band_log(pushes, 2.5, 10.0, 10.0))
 
 
-def test_sensor_was_zeroed_needs_a_step_to_about_zero():
-    assert sensor_was_zeroed([0, 0, 8.0, 0, 0, 0], [0, 0, 0.3, 0, 0, 0], 2.5, 0.05)
-    assert not sensor_was_zeroed([0, 0, 2.0, 0, 0, 0], [0, 0, 0.3, 0, 0, 0], 2.5, 0.05)   # no step
-    assert not sensor_was_zeroed([0, 0, 8.0, 0, 0, 0], [0, 0, 3.0, 0, 0, 0], 2.5, 0.05)   # not zero
-    assert not sensor_was_zeroed([0, 0, 8.0, 0, 0, 0], [0, 0, 0.3, 0, 0.2, 0], 2.5, 0.05)  # torque left
+def test_a_stepping_hand_on_a_small_bias_is_left_alone():
+    # The sim's operator may drop its push from 8 N to 0 in one sample; with a resting reading
+    # inside the dead band a zeroing could leave no phantom anyway, so nothing is re-zeroed.
+    f = FtFilter()
+    rest = np.array([1.0, -2.0, 0.5, 0.01, 0.0, -0.02])
+    f.zero(rest, [0, 0, 0, 1])
+    f.apply(rest + [8.0, 0, 0, 0, 0, 0], [0, 0, 0, 1], 0.002)
+    f.apply(np.zeros(6) + [0.5, 0, 0, 0, 0, 0], [0, 0, 0, 1], 0.002)
+    assert f.sensor_zeroings == 0
+    np.testing.assert_array_equal(f.bias, rest)
+
+
+def test_sensor_was_zeroed_needs_a_step_to_about_zero_and_a_bias_past_the_band():
+    rest = [0, 0, 8.0, 0, 0, 0]
+    assert sensor_was_zeroed([0, 0, 8.0, 0, 0, 0], [0, 0, 0.3, 0, 0, 0], rest, 2.5, 0.05)
+    assert not sensor_was_zeroed([0, 0, 2.0, 0, 0, 0], [0, 0, 0.3, 0, 0, 0], rest, 2.5, 0.05)   # no step
+    assert not sensor_was_zeroed([0, 0, 8.0, 0, 0, 0], [0, 0, 3.0, 0, 0, 0], rest, 2.5, 0.05)   # not zero
+    assert not sensor_was_zeroed([0, 0, 8.0, 0, 0, 0], [0, 0, 0.3, 0, 0.2, 0], rest, 2.5, 0.05)  # torque left
+    assert not sensor_was_zeroed([0, 0, 8.0, 0, 0, 0], [0, 0, 0.3, 0, 0, 0], [0, 0, 2.0, 0, 0, 0.04], 2.5, 0.05)
