@@ -122,7 +122,8 @@ class AdmittanceNode(Node):
             return ''
         name = self.gate_client.srv_name
         if not self.gate_client.wait_for_service(timeout_sec=self.gate_timeout):
-            return f'{name} did not appear within {self.gate_timeout} s (is the driver running?)'
+            return (f'{name} did not appear within {self.gate_timeout} s (is the driver running? a twist consumer '
+                    "without that gate needs control.enable_twist_service:='')")
         done = threading.Event()
         future = self.gate_client.call_async(SetBool.Request(data=bool(on)))
         future.add_done_callback(lambda _: done.set())
