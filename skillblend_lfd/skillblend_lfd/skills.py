@@ -15,7 +15,7 @@ GMR smoothing: the GMR mean switches slope where the component responsibilities 
 with ``smoothing`` T > 0 [s] the skill follows instead the minimum-jerk fit of the mean inside
 the Sigma(t) tube (:func:`skillblend_lfd.smoothing.min_jerk_spline` over phase with the time
 constant T / taught duration and weights 1 / sigma_j^2(s)), at rest at both ends, within
-TUBE_SIGMAS standard deviations of the mean (T is reduced where needed). Sigma(t) is the GMR's.
+TUBE_SIGMAS standard deviations (or TUBE_FLOOR) of the mean (T is reduced where needed). Sigma(t) is the GMR's.
 Velocities and accelerations are the spline's exact derivatives.
 
 Samples are exactly ``dt`` apart: the duration is rounded to a multiple of ``dt``.
@@ -44,6 +44,9 @@ SMOOTHING_SAMPLES_PER_SECOND = 100
 #: and phase: where the fit at the skill's time constant would leave it, the time constant is
 #: reduced by sqrt(2) steps until it does not.
 TUBE_SIGMAS = 1.0
+#: ... or within this [rad] or [m, rad] where the demos agree more closely than that (a tube
+#: of identical demos has no width; a deviation of 1 mrad is far below the real demos' spread).
+TUBE_FLOOR = 1e-3
 
 
 def min_jerk_blend(s):
@@ -183,12 +186,13 @@ class GMRSkill:
         grid = np.linspace(0.0, 1.0, n)
         m, cov = self.gmr.predict(grid)
         sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2), 1e-24))
-        T = self.smoothing
+        bound = np.maximum(TUBE_SIGMAS * sd, TUBE_FLOOR)
+        T, T_min = self.smoothing, 4.0 * self.duration / (n - 1)    # a few grid samples
         while True:
             spline = min_jerk_spline(grid, m, T / self.duration, weights=1.0 / sd ** 2)
-            if np.all(np.abs(spline(grid) - m) <= TUBE_SIGMAS * sd) or T < 1e-3:
+            if np.all(np.abs(spline(grid) - m) <= bound) or T <= T_min:
                 return spline, T
-            T /= np.sqrt(2.0)
+            T = max(T / np.sqrt(2.0), T_min)
 
     def start_goal(self):
         if self.space == 'joint':

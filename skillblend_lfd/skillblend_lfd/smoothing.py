@@ -58,7 +58,9 @@ def min_jerk_spline(x, y, time_constant, weights=None, pin_ends=True):
     if not time_constant > 0:
         raise ValueError('time_constant must be positive')
     n, D = y.shape
-    knots = _knots(x[0], x[-1], time_constant / KNOTS_PER_TIME_CONSTANT)
+    # Knots no closer than two samples: more coefficients than data would be fitted by the penalty alone.
+    spacing = max(time_constant / KNOTS_PER_TIME_CONSTANT, 2.0 * (x[-1] - x[0]) / (n - 1))
+    knots = _knots(x[0], x[-1], spacing)
     m = len(knots) - DEGREE - 1
     eye = np.eye(m)
     B = BSpline(knots, eye, DEGREE)(x)                          # (n, m)

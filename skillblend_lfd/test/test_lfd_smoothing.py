@@ -45,3 +45,10 @@ def test_bad_input_is_rejected():
         min_jerk_spline(t, t[:, None], 0.0)
     with pytest.raises(ValueError, match='weights'):
         min_jerk_spline(t, t[:, None], 0.1, weights=-np.ones((10, 1)))
+
+
+def test_a_time_constant_below_the_sample_spacing_follows_the_data_without_blowing_up():
+    t = np.linspace(0.0, 1.0, 51)
+    y = np.column_stack([t ** 3 * (10 - 15 * t + 6 * t * t), np.sin(np.pi * t) ** 4])   # at rest at both ends
+    s = min_jerk_spline(t, y, 1e-4)(t)
+    assert np.abs(s - y).max() < 0.01
