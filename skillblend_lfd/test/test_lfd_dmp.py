@@ -189,3 +189,11 @@ def test_samples_are_exactly_dt_apart_with_the_duration_rounded_to_a_multiple():
     tt, _, _, _ = fit_dmp(t, y).rollout(duration=1.234, dt=0.05)
     assert np.allclose(np.diff(tt), 0.05, rtol=0, atol=1e-12)
     assert tt[-1] == pytest.approx(1.25)
+
+
+def test_weights_of_the_old_formulation_are_refused():
+    t, y = demo()
+    a = fit_dmp(t, y).to_arrays()
+    del a['formulation']                  # what a DMP stored before the minimum-jerk reference has
+    with pytest.raises(ValueError, match='older formulation'):
+        DMP.from_arrays(a)

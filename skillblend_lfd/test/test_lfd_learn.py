@@ -173,3 +173,14 @@ def test_gmr_minimum_jerk_fit_stays_in_the_tube_and_ends_at_rest():
     for k in (0, -1):
         assert np.allclose(b.qd[k], 0.0, atol=1e-9) and np.allclose(b.qdd[k], 0.0, atol=1e-6)
     assert np.abs(b.q[1] - b.q[0]).max() / 0.002 < 1e-3 and np.abs(b.q[-1] - b.q[-2]).max() / 0.002 < 1e-3
+
+
+def test_a_gmr_stored_without_smoothing_loads_as_its_raw_mean():
+    m = learn(synthetic_demos(), LearnOptions(method='gmr', n_components=5, trim_idle=True)).model
+    a = m.to_arrays()
+    assert a['params'].tolist() == [m.duration, m.dt, m.smoothing]
+    a['params'] = a['params'][:2]         # [duration, dt]: stored before the smoothing existed
+    old = GMRSkill.from_arrays(a)
+    assert old.smoothing == 0.0
+    s = np.linspace(0, 1, 50)
+    assert np.allclose(old.mean(s)[0], m.gmr.predict(s, covariance=False))
