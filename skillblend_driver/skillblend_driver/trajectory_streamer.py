@@ -16,6 +16,7 @@ acceleration are zero at both ends, so the fade adds no acceleration step.
 """
 import numpy as np
 
+from skillblend_driver import minimum_jerk
 from skillblend_driver.interpolation import JointInterpolator
 
 
@@ -98,7 +99,7 @@ class TrajectoryStreamer:
         q, _ = self.interpolator(np.minimum(time, self.duration))
         if self.blend_time > 0:
             s = np.clip(time / self.blend_time, 0.0, 1.0)
-            fade = 1.0 - s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
+            fade = 1.0 - minimum_jerk.profile(s)[0]
             q = q + np.multiply.outer(fade, self.offset)
         return q
 

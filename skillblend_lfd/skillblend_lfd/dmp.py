@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
+from skillblend_driver import minimum_jerk
 from skillblend_lfd.smoothing import min_jerk_spline
 
 DEFAULT_ALPHA_Y = 48.0
@@ -97,13 +98,6 @@ def gated_features(s, n_basis, alpha_x):
     """Forcing features of the joint DMP, gamma(s) psi_i / sum psi, shape (n, n_basis), for phases s (n,)."""
     centers, widths = basis_centers_widths(n_basis, alpha_x)
     return basis_activations(np.exp(-alpha_x * np.clip(s, 0.0, 1.0)), centers, widths) * gate(s)[:, None]
-
-
-def min_jerk_reference(s):
-    """b(s), b'(s), b''(s) of the minimum-jerk blend, shapes (n,), derivatives per unit phase."""
-    s = np.clip(s, 0.0, 1.0)
-    return (s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s), 30.0 * s ** 2 * (1.0 - s) ** 2,
-            60.0 * s * (1.0 - s) * (1.0 - 2.0 * s))
 
 
 def time_grid(duration, dt):
@@ -237,7 +231,7 @@ class DMP:
         de = de_free + forced[1]
         t, e, de = t[::n_sub], e[::n_sub], de[::n_sub]
         dde = forcing(t) / tau ** 2 - k * e - c * de
-        b, db, ddb = min_jerk_reference(t / tau)
+        b, db, ddb = minimum_jerk.profile(t / tau)
         amp = g - y0
         y = y0 + b[:, None] * amp + e
         yd = (db / tau)[:, None] * amp + de
@@ -302,7 +296,7 @@ def fit_dmp(t, y, n_basis=DEFAULT_N_BASIS, alpha_y=DEFAULT_ALPHA_Y, beta_y=DEFAU
     y0, g = y[0].copy(), y[-1].copy()
     scale, mode = spatial_scale(y0, g, np.ptp(y, axis=0))
     s = (t - t[0]) / tau
-    b, db, ddb = min_jerk_reference(s)
+    b, db, ddb = minimum_jerk.profile(s)
     amp = g - y0
     e = y - y0 - b[:, None] * amp
     de = tau * yd - db[:, None] * amp           # d/ds

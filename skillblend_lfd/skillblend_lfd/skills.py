@@ -31,9 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from skillblend_driver import ur5e
+from skillblend_driver import minimum_jerk, ur5e
 from skillblend_lfd.cartesian_dmp import CartesianDMP, continuous_quaternions
-from skillblend_lfd.dmp import DMP, _check, min_jerk_reference, time_grid
+from skillblend_lfd.dmp import DMP, _check, time_grid
 from skillblend_lfd.gmm import GMM
 from skillblend_lfd.gmr import GMR
 from skillblend_lfd.smoothing import min_jerk_spline
@@ -47,11 +47,6 @@ TUBE_SIGMAS = 1.0
 #: ... or within this [rad] or [m, rad] where the demos agree more closely than that (a tube
 #: of identical demos has no width; a deviation of 1 mrad is far below the real demos' spread).
 TUBE_FLOOR = 1e-3
-
-
-def min_jerk_blend(s):
-    """10 s^3 - 15 s^4 + 6 s^5 for phase ``s`` in [0, 1]."""
-    return min_jerk_reference(s)[0]
 
 
 def _derivatives(t, q):
@@ -224,7 +219,7 @@ class GMRSkill:
             np.asarray(start, float) if self.space == 'joint' else self._to_y(start)) - ends[0]
         d_goal = np.zeros(y.shape[1]) if goal is None else (
             np.asarray(goal, float) if self.space == 'joint' else self._to_y(goal)) - ends[1]
-        b, db, ddb = min_jerk_reference(s)
+        b, db, ddb = minimum_jerk.profile(s)
         y = y + (1.0 - b)[:, None] * d_start + b[:, None] * d_goal
         if self.space == 'joint':
             qd = (dy + db[:, None] * (d_goal - d_start)) / duration

@@ -4,11 +4,11 @@ import os
 import numpy as np
 import pytest
 
-from skillblend_driver import ur5e
+from skillblend_driver import minimum_jerk, ur5e
 from skillblend_lfd.bag_io import Demo, write_demo_bag
 from skillblend_lfd.demo_paths import RequestError, resolve_demos
 from skillblend_lfd.learn import LearnOptions, learn
-from skillblend_lfd.skills import GMRSkill, min_jerk_blend
+from skillblend_lfd.skills import GMRSkill
 
 
 def synthetic_demos(n_demos=5, n=400, idle=50, seed=0, amplitude=0.3):
@@ -18,7 +18,8 @@ def synthetic_demos(n_demos=5, n=400, idle=50, seed=0, amplitude=0.3):
     for i in range(n_demos):
         s = np.linspace(0, 1, n)
         delta = amplitude * np.array([1.0, -0.5, 0.8, 0.3, 0.05, -0.6]) * (1 + 0.05 * rng.normal())
-        q = ur5e.HOME + np.outer(min_jerk_blend(s), delta) + 0.02 * np.outer(np.sin(np.pi * s), rng.normal(size=6))
+        b = minimum_jerk.profile(s)[0]
+        q = ur5e.HOME + np.outer(b, delta) + 0.02 * np.outer(np.sin(np.pi * s), rng.normal(size=6))
         q = np.vstack([np.repeat(q[:1], idle, 0), q, np.repeat(q[-1:], idle, 0)])
         q += 1e-5 * rng.normal(size=q.shape)
         t = np.arange(len(q)) * 0.005
@@ -57,7 +58,7 @@ def test_gmr_start_goal_override_hits_the_ends_and_keeps_sigma():
     assert np.array_equal(moved.cov, base.cov)
     # The offset is the min-jerk blend of the two end offsets, so velocities change only smoothly.
     s = moved.t / moved.t[-1]
-    offset = (1 - min_jerk_blend(s))[:, None] * 0.05 + min_jerk_blend(s)[:, None] * -0.1
+    offset = (1 - minimum_jerk.profile(s)[0])[:, None] * 0.05 + minimum_jerk.profile(s)[0][:, None] * -0.1
     assert np.allclose(moved.q - base.q, offset)
     assert np.allclose(np.gradient(moved.q, moved.t, axis=0)[2:-2], moved.qd[2:-2], atol=1e-2)
 

@@ -3,10 +3,9 @@ import numpy as np
 import pytest
 from ros_testing import call_service
 
-from skillblend_driver import ur5e
+from skillblend_driver import minimum_jerk, ur5e
 from skillblend_driver.conversions import joint_trajectory_to_arrays
 from skillblend_lfd.bag_io import write_demo_bag
-from skillblend_lfd.skills import min_jerk_blend
 
 pytestmark = pytest.mark.integration
 
@@ -16,7 +15,8 @@ def write_demos(root, n_demos=4, n=300, dt=0.01):
     s = np.linspace(0, 1, n)
     for i in range(n_demos):
         delta = np.array([0.4, -0.3, 0.5, 0.2, 0.02, -0.4]) * (1 + 0.05 * rng.normal())
-        q = ur5e.HOME + np.outer(min_jerk_blend(s), delta) + 0.01 * np.outer(np.sin(np.pi * s), rng.normal(size=6))
+        b = minimum_jerk.profile(s)[0]
+        q = ur5e.HOME + np.outer(b, delta) + 0.01 * np.outer(np.sin(np.pi * s), rng.normal(size=6))
         p, quat = ur5e.flange_pose(q)
         write_demo_bag(root / 'up' / str(i), s * (n - 1) * dt, q, p, quat, np.zeros((n, 6)), skill='up', demo_id=str(i))
     t = np.arange(n) * dt
