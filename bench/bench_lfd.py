@@ -19,8 +19,8 @@
   learning <= 0.33 x that reference (1.5 s against the issue's 4.6 s).
 
 Every library runs with single-threaded BLAS (OPENBLAS_NUM_THREADS=1, set before numpy is
-imported): on the shared 2-core machines OpenBLAS' thread pool slows all of
-them down erratically.
+imported): OpenBLAS' thread pool slows all of them down erratically where the cores are shared,
+and the comparison must measure the algorithms, not the pool.
 """
 import argparse
 import os

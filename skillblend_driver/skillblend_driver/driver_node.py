@@ -291,7 +291,7 @@ class DriverNode(Node):
 
         Real arm: the ROS clock. Sim: a clock that advances with *simulated* time, anchored to
         the ROS clock at the first sample, so that recorded demonstrations and executions keep
-        the simulated timing when the sim runs slower (a loaded machine) or faster (fast mode)
+        the simulated timing when the sim runs slower (it cannot keep real time) or faster (fast mode)
         than real time.
         """
         if not self.is_sim:

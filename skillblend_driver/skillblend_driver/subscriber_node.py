@@ -4,9 +4,9 @@ Two reasons to keep subscriptions off a node's main executor:
 
 - **Latency** (the driver's /cmd_twist): the driver's executor also serves an action server and a
   dozen services; rclpy rebuilds that wait set in Python for every dispatch, which delayed 100 Hz
-  twists by 2-6 ms (median; up to 30 ms) on this 2-core machine, while a node with only the command
-  subscriptions receives them in < 1 ms. The twist watchdog counts from receipt, so that delay was
-  stop latency.
+  twists by 2-6 ms (median; up to 30 ms, measured on 2 cores), while a node with only the command
+  subscriptions receives them in < 1 ms. The twist watchdog counts from receipt, so such a delay
+  is stop latency: twists must reach it in well under a control period.
 - **Subscriptions that come and go** (the operator's /tcp_pose, one per demo): destroying a
   subscription while a MultiThreadedExecutor waits in another thread kills that executor's spin
   (Jazzy rclpy: ``InvalidHandle`` from the subscription's QoS event handler in ``add_to_wait_set``).

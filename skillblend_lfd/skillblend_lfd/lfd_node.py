@@ -177,7 +177,8 @@ class LfdNode(Node):
 
 
 def main(args=None):
-    # Single-threaded BLAS: the products here are thin (K x 36 by 36 x n), and OpenBLAS' spinning
-    # thread pool on shared 2-core machines made EM 25x slower. Limited here, not on import.
+    # Single-threaded BLAS: the products here are thin (K x 36 by 36 x n), too small for a thread
+    # pool to pay; OpenBLAS' spinning pool made EM 25x slower where the cores are shared with the
+    # driver and the simulation. Limited here, in the entry point, not on import.
     with threadpool_limits(limits=1, user_api='blas'):
         return spin_node(LfdNode, args)
