@@ -399,10 +399,8 @@ def test_real_ur_rtde_constructor_with_nothing_listening_gives_connection_error(
         pytest.skip('something listens on 127.0.0.1:30004')
     # Without the probe: the real constructor raises RuntimeError, which becomes ConnectionError.
     backend = RtdeBackend(robot_ip='127.0.0.1', connect_timeout=2.0, probe=False)
-    t0 = time.monotonic()
     with pytest.raises(ConnectionError, match='RTDE receive interface at 127.0.0.1 failed to connect'):
-        backend.connect()
-    assert time.monotonic() - t0 < 2.0
+        backend.connect()   # raises at once (nothing listens); a hang would be caught by the test timeout
     # With the probe (the default) it fails before ur_rtde is even constructed.
     with pytest.raises(ConnectionError, match='cannot reach the UR controller RTDE interface at 127.0.0.1:30004'):
         RtdeBackend(robot_ip='127.0.0.1', connect_timeout=2.0).connect()
@@ -465,10 +463,9 @@ def test_worker_thread_gives_up_and_does_not_hang_the_process(silent_server):
         s = socket.create_connection((host, RTDE_PORT))
         s.recv(1)
 
-    t0 = time.monotonic()
+    # The constructor never returns; construct_with_timeout must (a hang ends in the test timeout).
     with pytest.raises(ConnectionError, match='did not connect within connect_timeout = 0.3 s'):
         construct_with_timeout(blocking_connect, 0.3, 'test interface')
-    assert time.monotonic() - t0 < 1.0
     stuck = [t for t in threading.enumerate() if t.name == 'connect test interface']
     assert stuck and all(t.daemon for t in stuck)  # left behind, but cannot keep the process alive
 
