@@ -80,16 +80,16 @@ def test_quick_demo_runs_the_pipeline_and_reports_executed_runs(tmp_path):
         assert len(frames) == entry['animation_frames'] >= 50
         assert set(durations) == {round(1000 / animation.FPS)}
         states = animation.StateRecording.load(out / entry['states_file'])
-        # real time at FPS, holds over MAX_HOLD fast-forwarded
-        assert len(frames) == len(animation.playback_times(states))
-        assert len(frames) <= states.duration * animation.FPS + 1
-        # recorded, not re-simulated: the recorded arm passed where the executed trajectory went
+        # recorded, not re-simulated: the published joint states passed where the executed
+        # trajectory went (within half the largest step between two of them, plus servo noise)
         te, qe, _ = load_trajectory(out / entry['executed_file'])
-        assert states.duration == pytest.approx(te[-1] - te[0], abs=2.0)
-        # (within half the largest step between two recorded states, plus servo noise)
         gap = np.linalg.norm(states.q[:, None, :] - qe[None, ::25, :], axis=2).min(axis=0)
         step = np.linalg.norm(np.diff(states.q, axis=0), axis=1).max()
         assert gap.max() < 0.5 * step + 0.005
+        # the arm from the executed trajectory, at FPS in real time (holds over MAX_HOLD fast-forwarded)
+        run = animation.on_executed_clock(states, te, qe)
+        assert len(frames) == len(animation.playback_times(run)) <= run.duration * animation.FPS + 1
+        assert run.peg_t.min() < 1.0 and run.peg_t.max() > run.duration - 1.0
         assert states.peg_t.size > 50
     # the figures: one per skill, the plan's path and junctions, the trade-off scatter
     figures = {pathlib.Path(f['path']).name for f in results['meta']['figures']}

@@ -2,7 +2,9 @@
 
 A run's recording (:class:`StateRecording`, ``<name>_states.npz``) holds the joint states and the
 peg poses the sim driver published during the execution (``/joint_states``, ``/sim/peg_pose``),
-on the driver's simulated clock; nothing is simulated again. Frames are sampled from it at
+on the driver's simulated clock; the arm is then taken from the executed trajectory of the action
+result (every measured state, 500 Hz) with the peg poses moved onto its clock
+(:func:`on_executed_clock`). Nothing is simulated again. Frames are sampled from it at
 :data:`FPS` in real time (joints interpolated linearly, the peg's position linearly and its
 orientation by slerp), except that a hold longer than :data:`MAX_HOLD` (the arm still, e.g. while
 the gripper service answers) is fast-forwarded to that length; the caption shows the run's own
@@ -98,6 +100,50 @@ class StateRecording:
             if missing:
                 raise ValueError(f'{path}: a state recording needs arrays {missing}')
             return cls(**{f.name: np.asarray(data[f.name]) for f in dataclasses.fields(cls)})
+
+
+def clock_offset(t, q, t_ref, q_ref, search=3.0, n_points=400):
+    """Offset [s] of clock ``t`` against clock ``t_ref`` of the same motion: ``t = t_ref + offset``.
+
+    The offset minimises the mean joint-space distance between ``q(t_ref + offset)`` (linear
+    interpolation) and ``q_ref``, searched within ``search`` [s] around the offset that aligns the
+    two starts (10 ms grid, then 0.5 ms).
+
+    Parameters
+    ----------
+    t, q : ndarray, shapes (n,), (n, 6)
+        One recording of the motion (e.g. the joint states published by the driver).
+    t_ref, q_ref : ndarray, shapes (m,), (m, 6)
+        Another (e.g. the executed trajectory of the action result).
+    """
+    index = np.linspace(0, len(t_ref) - 1, min(n_points, len(t_ref))).astype(int)
+    tr, qr = t_ref[index], q_ref[index]
+
+    def error(offsets):
+        times = tr[None, :] + offsets[:, None]
+        moved = np.stack([np.interp(times, t, q[:, j]) for j in range(q.shape[1])], axis=-1)
+        return np.linalg.norm(moved - qr[None], axis=2).mean(axis=1)
+
+    start = t[0] - t_ref[0]
+    offsets = start + np.arange(-search, search + 1e-9, 0.01)
+    best = offsets[np.argmin(error(offsets))]
+    fine = best + np.arange(-0.01, 0.01 + 1e-9, 0.0005)
+    return float(fine[np.argmin(error(fine))])
+
+
+def on_executed_clock(recording, t_executed, q_executed):
+    """The run with the arm from the executed trajectory and the peg poses moved onto its clock.
+
+    The action result's executed trajectory has every measured state of the run (500 Hz); the
+    published joint states that came with the peg poses may have holes (in fast mode the driver
+    publishes at most ``publish_rate`` per wall-clock second). Their clocks differ by a constant,
+    found by :func:`clock_offset`.
+    """
+    t_executed, q_executed = np.asarray(t_executed, float), np.asarray(q_executed, float)
+    offset = clock_offset(recording.t, recording.q, t_executed, q_executed)
+    peg_t = recording.peg_t - offset - t_executed[0]
+    return StateRecording(t_executed - t_executed[0], q_executed, peg_t, recording.peg_position,
+                          recording.peg_quaternion)
 
 
 def trim_still(recording, tolerance=1e-3, margin=0.5):

@@ -166,8 +166,9 @@ def _animations(entries):
     if not shown:
         return []
     lines = ['## Animations', '',
-             'Rendered offscreen after the runs from the states the sim driver published while each run '
-             'executed (joint states and the peg pose), not simulated again. Real time, except that holds '
+             'Rendered offscreen after the runs from states measured while each run executed (the arm: '
+             'the executed joint trajectory; the peg: the poses the sim driver published), not simulated '
+             'again. Real time, except that holds '
              'longer than a second (the arm still while the gripper service answers) are fast-forwarded: '
              'the time on the frame is the run\'s own, marked >> meanwhile.', '']
     for e in shown:

@@ -114,6 +114,9 @@ def animate(out, entry, progress, object_a_offset=(0.0, 0.0, 0.0)):
     from skillblend_sim import cell
 
     recording = animation.StateRecording.load(out / entry['states_file'])
+    if entry.get('executed_file'):
+        t, q, _ = load_trajectory(out / entry['executed_file'])
+        recording = animation.on_executed_clock(recording, t, q)
     folder = out / 'animations'
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f'{entry["name"]}.webp'

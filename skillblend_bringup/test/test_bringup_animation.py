@@ -99,3 +99,19 @@ def test_a_long_hold_is_fast_forwarded_and_a_short_one_plays_in_real_time():
     short = animation.StateRecording(t[t < move[0][-1] + 0.5], q[t < move[0][-1] + 0.5], [], np.zeros((0, 3)),
                                      np.zeros((0, 4)))
     np.testing.assert_allclose(np.diff(animation.playback_times(short, fps=10.0))[:-1], 0.1, atol=1e-9)
+
+
+def test_the_arm_comes_from_the_executed_trajectory_and_the_peg_moves_onto_its_clock():
+    recording, _ = _pick_recording()  # 500 Hz: the "executed trajectory"
+    t_exec, q_exec = recording.t + 7.0, recording.q  # its own clock starts at 7 s
+    # The published joint states: every 7th sample, a hole of 0.6 s, on a clock 1.234 s later.
+    keep = np.arange(0, len(t_exec), 7)
+    keep = keep[(recording.t[keep] < 1.0) | (recording.t[keep] > 1.6)]
+    offset = 1.234
+    published = animation.StateRecording(t_exec[keep] + offset, q_exec[keep], recording.peg_t + 7.0 + offset,
+                                         recording.peg_position, recording.peg_quaternion)
+    assert animation.clock_offset(published.t, published.q, t_exec, q_exec) == pytest.approx(offset, abs=1e-3)
+    aligned = animation.on_executed_clock(published, t_exec, q_exec)
+    np.testing.assert_array_equal(aligned.q, q_exec)  # every executed sample, the hole filled
+    np.testing.assert_allclose(aligned.t, recording.t)
+    np.testing.assert_allclose(aligned.peg_t, recording.peg_t, atol=1e-3)
