@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from skillblend_blend.metrics import compute_metrics
+from skillblend_blend.metrics import SMOOTHNESS_RATE, compute_metrics
 from skillblend_bringup import animation
 from skillblend_bringup.trajectory_io import load_trajectory
 from skillblend_driver import ur5e
@@ -42,7 +42,7 @@ def test_quick_demo_runs_the_pipeline_and_reports_executed_runs(tmp_path):
     # the full method, as executed: the report's figures are those of the executed joint states,
     # recomputed here from the trajectory file
     t, q, _ = load_trajectory(out / full['executed_file'])
-    m = compute_metrics(t, q).to_dict()
+    m = compute_metrics(t, q, rate=SMOOTHNESS_RATE).to_dict()   # smoothness at 50 Hz, as the report
     # (the file's times went through the message's nanosecond durations)
     assert full['executed_metrics']['duration'] == pytest.approx(m['duration'], abs=1e-6)
     assert np.allclose(full['executed_metrics']['peak_acceleration'], m['peak_acceleration'], rtol=1e-3)

@@ -9,6 +9,7 @@ stay under 1.5 mm), ROS latency between /tcp_pose, the operator and /cmd_twist (
 """
 import numpy as np
 import pytest
+from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.srv import GetParameters
 from ros_testing import call_service, wait_for, wait_for_service
 from rosbags.rosbag2 import Reader
@@ -26,7 +27,8 @@ PATH_TOLERANCE = 0.01      # [m], see the module docstring
 END_TOLERANCE = 0.005      # [m] start and end of the taught motion vs the path's
 
 
-def start_cell(launch_node, data_dir, lfd=False, real_time=True):
+def start_cell(launch_node, data_dir, lfd=False, real_time=True, node=None):
+    """Start the teaching cell; with ``node``, return once the driver publishes /tcp_pose."""
     nodes = [launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': real_time}),
              launch_node('skillblend_admittance', 'admittance'),
              launch_node('skillblend_admittance', 'recorder', {'data_dir': str(data_dir / 'demos')}),
@@ -34,6 +36,12 @@ def start_cell(launch_node, data_dir, lfd=False, real_time=True):
     if lfd:
         nodes.append(launch_node('skillblend_lfd', 'lfd', {'data_dir': str(data_dir),
                                                            'skill_dir': str(data_dir / 'skills')}))
+    if node is not None:
+        poses = []
+        sub = node.create_subscription(PoseStamped, '/tcp_pose', poses.append, 10)
+        # a bound against a hang: the driver imports MuJoCo and scipy first (slow on a loaded machine)
+        assert wait_for(lambda: poses, node, 60.0), 'the driver published no /tcp_pose'
+        node.destroy_subscription(sub)
     return nodes
 
 
@@ -52,7 +60,7 @@ def driver_real_time(node):
 
 def test_taught_demos_follow_the_path_and_lfd_learns(launch_node, ros_node, commander, tmp_path):
     # The driver starts in fast mode: teach() switches it to real time for the demos and back.
-    start_cell(launch_node, tmp_path, lfd=True, real_time=False)
+    start_cell(launch_node, tmp_path, lfd=True, real_time=False, node=ros_node)
     results = []
     bags = teach.teach(commander, 'down_b', 2, seed=7, on_demo=lambda *a: results.append(a))
     assert driver_real_time(ros_node) is False
@@ -100,7 +108,7 @@ def test_taught_demos_follow_the_path_and_lfd_learns(launch_node, ros_node, comm
 
 
 def test_operator_refuses_bad_requests(launch_node, ros_node, tmp_path):
-    start_cell(launch_node, tmp_path)
+    start_cell(launch_node, tmp_path, node=ros_node)
     client = ros_node.create_client(TeachDemo, '/operator/teach_demo')
     wait_for_service(ros_node, client)
     res = call_service(ros_node, client, TeachDemo.Request(path='nowhere'))
@@ -115,7 +123,7 @@ def test_operator_survives_many_demo_requests(launch_node, ros_node, tmp_path):
     # With the subscription on the operator node itself, its MultiThreadedExecutor's spin died of
     # InvalidHandle (rclpy race, see skillblend_driver.subscriber_node): in CI mid-demo, here
     # after 200 quick requests in 1 of 3 runs of 400. A race: this catches a regression only sometimes.
-    driver, *_, operator = start_cell(launch_node, tmp_path)
+    driver, *_, operator = start_cell(launch_node, tmp_path, node=ros_node)
     client = ros_node.create_client(TeachDemo, '/operator/teach_demo')
     wait_for_service(ros_node, client)
     for i in range(150):
