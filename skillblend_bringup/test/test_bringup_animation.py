@@ -4,8 +4,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from skillblend_bringup import animation
-from skillblend_bringup.motion import minimum_jerk_move
 from skillblend_driver import ur5e
+from skillblend_driver.minimum_jerk import minimum_jerk_move
 from skillblend_sim import cell
 
 

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from skillblend_bringup import figures
-from skillblend_bringup.motion import minimum_jerk_move
 from skillblend_driver import ur5e
+from skillblend_driver.minimum_jerk import minimum_jerk_move
 from skillblend_sim import cell
 
 
