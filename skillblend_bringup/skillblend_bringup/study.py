@@ -162,19 +162,6 @@ class Study:
         if not self.commander.wait_for_driver(20.0):
             raise RuntimeError('the restarted driver offers no /driver/execute_trajectory')
 
-    def move_to(self, q_goal):
-        """Bring the arm to ``q_goal`` with a positioning move (skipped when already there)."""
-        from skillblend_driver.conversions import arrays_to_joint_trajectory
-        from skillblend_driver.minimum_jerk import minimum_jerk_move
-
-        q_now = self.commander.joint_positions()
-        if np.abs(q_now - q_goal).max() < 2e-3:
-            return
-        t, q, qd, qdd = minimum_jerk_move(q_now, q_goal)
-        result = self.commander.execute(arrays_to_joint_trajectory(t, q, qd, qdd))
-        if not result.success:
-            raise RuntimeError(f'positioning move failed: {result.message}')
-
     # --- phases
     def teach(self, skills, n_demos):
         """Teach ``n_demos`` demonstrations of each skill in sim; return ``{skill: [bag paths]}``."""

@@ -31,3 +31,14 @@ def test_profile_derivatives_match_finite_differences_and_ends_rest():
     assert ds.max() == pytest.approx(15.0 / 8.0, rel=1e-6)            # at tau = 1/2
     assert np.abs(dds).max() == pytest.approx(10.0 / np.sqrt(3.0), rel=1e-6)
     np.testing.assert_array_equal(profile([-1.0, 2.0])[0], [0.0, 1.0])   # clipped outside [0, 1]
+
+
+@pytest.mark.parametrize('distance', [1e-3, 0.01, 0.1, 1.0, 3.0])
+def test_short_and_long_moves_stay_inside_the_jerk_limit_too(distance):
+    # timed by acceleration alone, a 10 mrad move had a jerk of 375 rad/s^3 (the driver refuses that)
+    q1 = ur5e.HOME + distance * np.array([1.0, -0.5, 0.3, 1.0, 0.0, 0.2])
+    t, q, qd, qdd = minimum_jerk_move(ur5e.HOME, q1, velocity_scale=0.3, acceleration_scale=0.3, jerk_scale=0.3)
+    jerk = np.diff(qdd, axis=0) / np.diff(t)[:, None]
+    assert np.abs(jerk).max() <= 0.3 * ur5e.JERK_LIMITS.max() * (1 + 1e-3)
+    assert np.abs(qdd).max() <= 0.3 * ur5e.ACCELERATION_LIMITS.max() + 1e-9
+    np.testing.assert_allclose(q[-1], q1, atol=1e-12)

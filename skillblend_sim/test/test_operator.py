@@ -107,7 +107,8 @@ def test_hand_guides_a_point_mass_admittance_along_the_path():
     while not hand.done and t < 10.0:
         wrench = hand.step(t, pos, rot.as_quat())
         peak = max(peak, np.linalg.norm(wrench[:3]))
-        state, twist = admittance.step(params, state, ft.apply(wrench, rot.as_quat(), dt), wrench, pos, dt)
+        state, twist = admittance.step(params, state, ft.apply(wrench, rot.as_quat(), dt), wrench, pos,
+                                       rot.as_quat(), dt)
         pos = pos + twist[:3] * dt
         rot = Rotation.from_rotvec(twist[3:] * dt) * rot
         track.append((pos.copy(), rot.as_quat()))

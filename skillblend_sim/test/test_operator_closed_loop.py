@@ -33,7 +33,7 @@ def test_operator_moves_the_sim_arm_along_down_b_through_admittance():
         Q.append(s.tcp_quaternion)
         backend.apply_external_wrench(hand.step(t, s.tcp_position, s.tcp_quaternion))
         state, twist = admittance.step(params, state, ft.apply(s.wrench, s.tcp_quaternion, dt), s.wrench,
-                                       s.tcp_position, dt)
+                                       s.tcp_position, s.tcp_quaternion, dt)
         assert not state.fault, state.fault
         backend.speed_l(twist, 0.5)   # the driver's default speedL acceleration [m/s^2]
         backend.wait_period()
