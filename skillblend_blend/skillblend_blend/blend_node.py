@@ -206,12 +206,9 @@ class BlendNode(Node):
     def _execute(self, result, response):
         if not self.execute.wait_for_server(timeout_sec=self.timeout_service):
             raise _Failure('driver not reachable: /driver/execute_trajectory did not appear')
-        cuts = [e.index for e in result.events]
-        bounds = [0] + cuts + [len(result.t) - 1]
         executed_t, executed_q, worst = [], [], 0.0
         clock0 = None
-        for k in range(len(bounds) - 1):
-            a, b = bounds[k], bounds[k + 1]
+        for k, (a, b) in enumerate(result.segments()):
             if b > a:
                 seg_t = result.t[a:b + 1] - result.t[a]
                 goal = ExecuteTrajectory.Goal(trajectory=self._trajectory(seg_t, result.q[a:b + 1]))

@@ -28,7 +28,7 @@ import dataclasses
 import numpy as np
 
 from skillblend_blend import gmr_tolerance, jerk_limited, lspb, qp_transition
-from skillblend_blend.time_parameterization import trapezoid_move
+from skillblend_blend.time_parameterization import Limits, trapezoid_move
 
 #: How far a join may leave the samples it replaces [rad, per joint]: the Ruckig window search
 #: and the LSPB via points without a GMR covariance. 2 mrad is about 2 mm at the UR5e's reach.
@@ -145,7 +145,7 @@ def _gmr_close(before, after, gap, opts, limits, dt):
 
 # --- the jerk-limited join -----------------------------------------------------------------------
 def _close_jerk_limited(out, nxt, before, after, index, gap, residual, prefix, detail, opts, limits, dt):
-    if residual <= 1e-9 and _at_rest_join(out, nxt):
+    if residual <= 1e-9 and _at_rest_state(out, nxt, dt):
         return out, nxt[1:], Junction(index, before.name, after.name, gap, residual, prefix + 'none', 0.0,
                                       '; '.join(detail)), len(out)
     floor = 0.0
@@ -274,5 +274,23 @@ def _end_velocity(q, dt, at):
 
 
 def _at_rest_join(a, b):
-    """Both sides at rest at the same configuration: nothing to blend."""
+    """Both sides' last (first) two samples equal: the study's LSPB join has nothing to blend."""
     return (len(a) < 2 or np.allclose(a[-1], a[-2], atol=1e-12)) and (len(b) < 2 or np.allclose(b[0], b[1], atol=1e-12))
+
+
+def _at_rest_state(a, b, dt):
+    """Both sides at rest in velocity AND acceleration (from their three end samples).
+
+    Two equal samples are not enough: a skill that stops within one sample (its last sample
+    repeated while it still moves) has zero last velocity but an acceleration of v / dt there,
+    and left unjoined it reaches the driver as a jerk of thousands of rad/s^3 into the hold.
+    Rest is |q̇| <= j dt^2 / 4 and |q̈| <= j dt / 2 with j the UR5e jerk ceiling: an
+    acceleration step that small is half the ceiling as a jerk at dt and reads as < 4 rad/s^3
+    at 50 Hz (the driver refuses 140).
+    """
+    jerk = Limits.ceiling().jerk
+    for q, at in ((a, 'end'), (b, 'start')):
+        _, v, acc = jerk_limited.boundary_state(q[-3:] if at == 'end' else q[:3], dt, at)
+        if np.any(np.abs(v) > 0.25 * jerk * dt ** 2) or np.any(np.abs(acc) > 0.5 * jerk * dt):
+            return False
+    return True

@@ -160,6 +160,17 @@ class SequenceResult:
     plain_junction_times: list
     dt: float
 
+    def segments(self):
+        """(first, last) sample indices of the parts executed one after the other.
+
+        The plan is cut at each gripper event (a rest point, the last sample of one part and
+        the first of the next); every part starts and ends at rest with zero acceleration.
+        Part k is followed by event k; a part is empty (first == last) where an event is at the
+        start or two events are at one rest point.
+        """
+        bounds = [0] + [e.index for e in self.events] + [len(self.t) - 1]
+        return list(zip(bounds[:-1], bounds[1:]))
+
 
 def sequence(skills, start, end=None, options=None, dt=0.002):
     """Join ``skills`` from ``start`` (and to ``end``) into one smooth trajectory and the baseline.

@@ -210,3 +210,34 @@ def test_retimed_skills_stay_on_their_path_and_are_faster():
     steps[0].keep_timing = True
     kept = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True, jerk_scale=0.06), DT)
     assert fast.t[-1] < kept.t[-1] < taught.t[-1]
+
+
+@pytest.mark.parametrize('stop', [0.97, 0.995])
+def test_each_executed_part_passes_the_driver_check_when_a_skill_stops_within_a_sample(stop):
+    # A skill cut short of its end with its last sample repeated: zero last velocity, but it
+    # is still decelerating. Taken for a rest end, the part before the gripper event reached
+    # the driver with an acceleration step into the hold (refused: jerk limit exceeded at the
+    # end), or the plan was refused; it must be brought to rest by a jerk-limited move.
+    from skillblend_driver.trajectory_check import check_trajectory
+    a = ur5e.HOME + np.array([0.3, -0.1, 0.0, 0.14, -0.03, -0.5])
+    b = a + np.array([0.4, 0.3, 0.3, -0.6, 0.0, 0.3])
+    t = np.arange(0, 2.0 + DT / 2, DT)
+    s = t / t[-1]
+    x = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+    n = int(stop * len(t))
+    q = a + np.outer(x[:n], b - a)
+    q = np.vstack([q, q[-1:]])
+    back = q[-1] + np.outer(x, a - q[-1])
+    steps = [SkillTrajectory(np.arange(len(q)) * DT, q, name='reach', gripper='close'),
+             SkillTrajectory(t, back, name='back')]
+    r = sequence(steps, a, a, SequenceOptions(), DT)
+    assert r.junctions[1].method == 'jerk_limited'
+    parts = r.segments()
+    assert len(parts) == 2 and parts[0][1] == r.events[0].index
+    for first, last in parts:
+        ts, qs = r.t[first:last + 1] - r.t[first], r.q[first:last + 1]
+        # what the blend node sends: positions and central-difference velocities every dt
+        check_trajectory(ur5e.JOINT_NAMES, ts, qs, np.gradient(qs, ts, axis=0), current_q=qs[0])
+        qd, qdd, _ = derivatives(ts, qs)
+        for end in (0, -1):
+            assert np.abs(qd[end]).max() < 1e-4 and np.abs(qdd[end]).max() < 0.01
