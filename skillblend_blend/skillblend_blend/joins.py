@@ -3,7 +3,9 @@
 Two methods, chosen by ``SequenceOptions.join``:
 
 ``'jerk_limited'`` (default): C2 and jerk-limited
-    1. ``gmr_tolerance``: a GMR side bends toward the other inside its Σ(t) tube (never wider);
+    1. ``gmr_tolerance``: a GMR side whose end is in motion bends toward the other inside its
+       Σ(t) tube (never wider); an end at rest is left as it is (the move there is
+       rest-to-rest whatever its end point: bending would only add jerk);
     2. a Ruckig move (:mod:`skillblend_blend.jerk_limited`) from the state (q, q̇, q̈) of the
        piece before to the state of the piece after, time-optimal under (v, a, j). Where a
        side is a moving skill end, the move may start (end) up to a few windows of samples
@@ -125,7 +127,11 @@ def _gmr_close(before, after, gap, opts, limits, dt):
     prefix, detail = '', []
     if not (opts.gmr_tolerance and gap > 1e-9):
         return out, nxt, prefix, detail
-    if before.cov is not None and len(out) >= len(before.cov) and not before.rest:
+    # Only a skill end in motion is bent: one at rest is joined by a rest-to-rest move whatever
+    # its end point, so bending it would only add jerk (measured on the real object-B GMR plan:
+    # RMS jerk 3.79 rad/s^3 with the rest ends bent, 1.8 without; duration 0.06 s longer).
+    if (before.cov is not None and len(out) >= len(before.cov) and not before.rest
+            and not _end_at_rest(out, 'end', dt)):
         n_skill = len(before.cov)
         res = gmr_tolerance.close_gap(out[-n_skill:], before.cov, nxt[0], 'end', opts.gmr_window, opts.gmr_confidence,
                                       dt, limits.velocity, limits.acceleration)
@@ -133,7 +139,7 @@ def _gmr_close(before, after, gap, opts, limits, dt):
             out = np.vstack([out[:-n_skill], res.q])
             prefix = 'gmr_tolerance+'
             detail.append(f'{before.name} end closed {res.alpha:.0%}')
-    if after.cov is not None and not after.rest:
+    if after.cov is not None and not after.rest and not _end_at_rest(nxt, 'start', dt):
         res = gmr_tolerance.close_gap(nxt, after.cov, out[-1], 'start', opts.gmr_window, opts.gmr_confidence,
                                       dt, limits.velocity, limits.acceleration)
         if res.alpha > 0:
@@ -279,7 +285,12 @@ def _at_rest_join(a, b):
 
 
 def _at_rest_state(a, b, dt):
-    """Both sides at rest in velocity AND acceleration (from their three end samples).
+    """Both sides at rest (:func:`_end_at_rest`): nothing to join."""
+    return _end_at_rest(a, 'end', dt) and _end_at_rest(b, 'start', dt)
+
+
+def _end_at_rest(q, at, dt):
+    """One end of ``q`` at rest in velocity AND acceleration (from its three end samples).
 
     Two equal samples are not enough: a skill that stops within one sample (its last sample
     repeated while it still moves) has zero last velocity but an acceleration of v / dt there,
@@ -289,8 +300,5 @@ def _at_rest_state(a, b, dt):
     at 50 Hz (the driver refuses 140).
     """
     jerk = Limits.ceiling().jerk
-    for q, at in ((a, 'end'), (b, 'start')):
-        _, v, acc = jerk_limited.boundary_state(q[-3:] if at == 'end' else q[:3], dt, at)
-        if np.any(np.abs(v) > 0.25 * jerk * dt ** 2) or np.any(np.abs(acc) > 0.5 * jerk * dt):
-            return False
-    return True
+    _, v, acc = jerk_limited.boundary_state(q[-3:] if at == 'end' else q[:3], dt, at)
+    return bool(np.all(np.abs(v) <= 0.25 * jerk * dt ** 2) and np.all(np.abs(acc) <= 0.5 * jerk * dt))

@@ -55,7 +55,9 @@ def test_blended_is_continuous_inside_limits_and_baseline_jumps(moving_ends, wit
     methods = [j.method for j in r.junctions]
     assert all(m.endswith('jerk_limited') or m.endswith('none') for m in methods), methods
     if with_cov:
-        assert any(x.startswith('gmr_tolerance+') for x in methods)
+        # a skill end in motion is bent toward its neighbour; one at rest is not (the join is a
+        # rest-to-rest move there whatever its end point, bending would only add jerk)
+        assert any(x.startswith('gmr_tolerance+') for x in methods) == moving_ends, methods
     assert all(j.residual <= j.gap + 1e-12 for j in r.junctions)
 
 
@@ -241,3 +243,13 @@ def test_each_executed_part_passes_the_driver_check_when_a_skill_stops_within_a_
         qd, qdd, _ = derivatives(ts, qs)
         for end in (0, -1):
             assert np.abs(qd[end]).max() < 1e-4 and np.abs(qdd[end]).max() < 0.01
+
+
+def test_gmr_ends_at_rest_are_not_bent():
+    # Skills ending and starting at rest (as the learned ones do): bending them inside Σ(t)
+    # added jerk without shortening anything (real object-B GMR plan: RMS jerk 3.8 vs 1.8 rad/s^3).
+    steps = skills(False, with_cov=True)
+    r = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT)
+    m, mp = compute_metrics(r.t, r.q, rate=50.0), compute_metrics(r.plain_t, r.plain_q, rate=50.0)
+    assert not any(j.method.startswith('gmr_tolerance+') for j in r.junctions)
+    assert m.rms_jerk <= mp.rms_jerk * 1.01 and m.duration <= mp.duration + DT
