@@ -16,7 +16,12 @@
    of that check is the limit or the skill's own peak jerk at taught timing, whichever is
    higher: a path's own roughness is the learning's to remove, retiming only must not add to it.
 
-The retimed skill starts and ends at rest at the skill's own end points.
+The retimed skill starts and ends at rest at the skill's own end points. Where that is no
+shorter than the taught timing and the taught timing is inside the same limits, the taught
+timing is returned (it is then the faster of the two).
+
+The limits a skill is retimed under are its own smoothness (:func:`skill_limits`, applied by
+the sequencer): its taught peak |q̈| and peak jerk, capped by the scales a user set.
 """
 import dataclasses
 
@@ -35,6 +40,42 @@ MAX_SPEEDUP = 4.0
 
 class RetimeError(ValueError):
     """No retiming inside the limits was found."""
+
+
+def skill_limits(q, dt, limits, acceleration_cap=None, jerk_cap=None):
+    """The limits a skill is retimed under: its own smoothness, not the planning limits.
+
+    Retiming under the planning limits (UR movej 1.4 rad/s^2 and DEFAULT_JERK 1.4 rad/s^3)
+    made the learned skills slower than taught (1.2-1.4 x: their own 50 Hz peaks are 0.8-0.9
+    rad/s^2 and 4-6 rad/s^3, the jerk limit bound). A skill is instead replayed as fast as
+    its own peak |q̈| and peak jerk at taught timing allow (the largest over the joints, by
+    finite differences at ``dt`` as the retimed samples are checked; at 50 Hz they read no
+    higher), each capped where the user set a scale, and the planning velocity limit.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n, dof)
+        Skill samples at taught timing [rad], period ``dt`` [s].
+    limits : time_parameterization.Limits
+        The planning limits (their velocity and position bounds are kept).
+    acceleration_cap, jerk_cap : ndarray, shape (dof,), optional
+        Upper bounds [rad/s^2], [rad/s^3] (the UR5e limits x the user's scales), None = none.
+
+    Returns
+    -------
+    time_parameterization.Limits
+    """
+    x, h = np.asarray(q, dtype=float), dt
+    dof = x.shape[1]
+    acc = np.full(dof, np.abs(np.diff(x, n=2, axis=0)).max() / h ** 2 if len(x) > 2 else 0.0)
+    jerk = np.full(dof, np.abs(np.diff(x, n=3, axis=0)).max() / h ** 3 if len(x) > 3 else 0.0)
+    # a skill that barely moves keeps at least the planning limits
+    acc, jerk = np.maximum(acc, 1e-3 * limits.acceleration), np.maximum(jerk, 1e-3 * limits.jerk)
+    if acceleration_cap is not None:
+        acc = np.minimum(acc, acceleration_cap)
+    if jerk_cap is not None:
+        jerk = np.minimum(jerk, jerk_cap)
+    return dataclasses.replace(limits, acceleration=acc, jerk=jerk)
 
 
 def retime(q, dt, limits, covariance=None):
@@ -80,12 +121,18 @@ def retime(q, dt, limits, covariance=None):
             out = path(s)
             out[0], out[-1] = q[0], q[-1]
             problem = limit_problem(out, dt, check)
+            if problem is None and len(out) >= n and limit_problem(q, dt, check) is None:
+                # the taught timing is inside the same limits and no slower: it is the fastest
+                return q.copy(), None if covariance is None else np.asarray(covariance).copy()
             if problem is None:
                 cov = None
                 if covariance is not None:
                     cov = np.asarray(covariance)[np.clip(np.round(s / dt).astype(int), 0, n - 1)]
                 return out, cov
         margin *= MARGIN_STEP
+    if limit_problem(q, dt, check) is None:
+        # no faster replay found, and the taught timing is inside the same limits
+        return q.copy(), None if covariance is None else np.asarray(covariance).copy()
     raise RetimeError(f'no retiming inside the limits ({problem})')
 
 

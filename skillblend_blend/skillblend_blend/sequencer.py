@@ -210,7 +210,7 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
         cov = None if skill.covariance is None else _resample_cov(skill, dt, len(q))
         if opts.retime_skills and not skill.keep_timing:
             try:
-                q, cov = retime.retime(q, dt, limits, cov)
+                q, cov = retime.retime(q, dt, _retime_limits(q, dt, limits, opts), cov)
             except retime.RetimeError as exc:
                 raise SequenceError(f'step {i} ({skill.name}): {exc}') from None
         if skill.gripper not in ('',) + GRIPPER_EVENTS:
@@ -240,6 +240,15 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
     t = np.arange(len(blended)) * dt
     pt = np.arange(len(plain)) * dt
     return SequenceResult(t, blended, pt, plain, junctions, events, plain_events, jt, pjt, dt)
+
+
+def _retime_limits(q, dt, limits, opts):
+    """A skill's own smoothness (retime.skill_limits), capped by the scales the user set."""
+    ceiling = Limits.ceiling()
+    a_cap = limits.acceleration if opts.acceleration_scale > 0 else None
+    j_cap = limits.jerk if opts.jerk_scale > 0 else None
+    return retime.skill_limits(q, dt, dataclasses.replace(limits, acceleration=ceiling.acceleration,
+                                                          jerk=ceiling.jerk), a_cap, j_cap)
 
 
 @dataclasses.dataclass

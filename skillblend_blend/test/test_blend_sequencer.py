@@ -198,19 +198,39 @@ def test_the_study_lspb_join_stays_selectable():
         sequence(steps, ur5e.HOME, None, SequenceOptions(join='cubic'))
 
 
+def slow_ended_skills():
+    """smooth_skills' reaches with a twice-warped quintic timing: slow at both ends, fast in the
+    middle (like a taught demo), so the taught timing is well below its own peaks elsewhere."""
+    out = []
+    for sk in smooth_skills(False):
+        x = sk.t / sk.t[-1]
+        for _ in range(3):
+            x = x ** 3 * (10 - 15 * x + 6 * x ** 2)
+        out.append(SkillTrajectory(sk.t, sk.q[0] + np.outer(x, sk.q[-1] - sk.q[0]), None, sk.name, 'dmp'))
+    return out
+
+
 def test_retimed_skills_stay_on_their_path_and_are_faster():
-    # at jerk_scale 0.06 (4.2 rad/s^3): the smoothing window 2 a / j is 0.67 s
-    steps = smooth_skills(False)
-    taught = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(jerk_scale=0.06), DT)
-    fast = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True, jerk_scale=0.06), DT)
-    assert fast.t[-1] < taught.t[-1]
+    # retimed under each skill's own peak |qdd| and jerk: faster where it was slow
+    steps = slow_ended_skills()
+    taught = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT)
+    fast = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True), DT)
+    assert fast.t[-1] < taught.t[-1] - 2.0
+    m, mt = compute_metrics(fast.t, fast.q, rate=50.0), compute_metrics(taught.t, taught.q, rate=50.0)
+    assert m.peak_acceleration.max() <= mt.peak_acceleration.max() * 1.01
+    # a skill already as fast as its own peaks allow keeps its taught timing (never slower)
+    smooth = smooth_skills(False)
+    same = sequence(smooth, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True), DT)
+    assert same.t[-1] <= sequence(smooth, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT).t[-1]
     limits = Limits.ur5e()
     qd = np.diff(fast.q, axis=0) / DT
     assert np.all(np.abs(qd) <= limits.velocity * (1 + 1e-6))
-    assert np.all(np.abs(np.diff(qd, axis=0) / DT) <= limits.acceleration * (1 + 1e-3))
+    # no sample accelerates harder than the taught plan's hardest (its skills' own peak)
+    taught_peak = np.abs(np.diff(taught.q, n=2, axis=0)).max() / DT ** 2
+    assert np.abs(np.diff(qd, axis=0) / DT).max() <= taught_peak * (1 + 1e-3)
     # a step with a duration keeps its timing
     steps[0].keep_timing = True
-    kept = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True, jerk_scale=0.06), DT)
+    kept = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True), DT)
     assert fast.t[-1] < kept.t[-1] < taught.t[-1]
 
 
