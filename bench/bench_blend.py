@@ -5,7 +5,8 @@
    Up_B, Down_B -> Up_B, Down_B -> home), duration and wall time; Ruckig's jerk stays inside
    its limit, the QP's does not (it has no jerk constraint), both counted.
 2. Retiming along a path (skillblend_blend.retime: toppra, jerk smoothing, post-check) against
-   toppra alone on the same path and limits: duration ratio and limit violations counted
+   toppra alone on the same path and limits (each skill's own peak |q̈| and jerk, as the
+   sequencer retimes it): duration ratio and limit violations counted
    (targets: 0 for ours, against v, a and a jerk bound of the limit or the skill's own at taught
    timing, whichever is higher; toppra alone is jerk-unbounded and is counted for v, a only).
 3. The object-B sequence home -> Up_B (dwell 1, close) -> Down_B -> Up_B (dwell 1, open) ->
@@ -13,7 +14,8 @@
    DMP-only, GMR-only and mixed, side by side with plain concatenation (jerk-limited
    rest-to-rest moves under the same v, a, j), at default options, 50 Hz finite differences.
    Targets: peak |q̈| <= 1.8 rad/s^2, RMS ||jerk|| <= 3.2 rad/s^3, duration <= plain; with
-   retime_skills >= 25 % shorter than taught timing. Each skill's own figures are printed too
+   retime_skills >= 25 % shorter than taught timing (printed; measured 0.85-0.87 of the whole
+   sequence, whose transfers and dwells are not retimed). Each skill's own figures are printed too
    (the skills' smoothness is the learning's).
 4. Service latency of the same sequence through real lfd and blend node processes (one run
    of each node, servers waited for before the first call). Target: median <= 0.5 s.
@@ -36,7 +38,7 @@ import ros_testing  # noqa: E402  (environment defaults and NodeProcess)
 
 from skillblend_blend import jerk_limited, qp_transition, retime  # noqa: E402
 from skillblend_blend.metrics import SMOOTHNESS_RATE, compute_metrics  # noqa: E402
-from skillblend_blend.sequencer import SequenceOptions, SkillTrajectory, sequence  # noqa: E402
+from skillblend_blend.sequencer import SequenceOptions, SkillTrajectory, retime_limits, sequence  # noqa: E402
 from skillblend_blend.time_parameterization import Limits  # noqa: E402
 from skillblend_driver import ur5e  # noqa: E402
 
@@ -150,6 +152,8 @@ def bench_retime(skills):
           f'{"viol ret":>8s} {"viol toppra (v,a)":>17s}')
     for label, q in paths.items():
         taught = (len(q) - 1) * DT
+        # the limits the sequencer retimes this skill under: its own peak |qdd| and jerk
+        limits = retime_limits(q, DT, Limits.ur5e(), SequenceOptions())
         # toppra's reference on the same geometric path, parameterised by arc length
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
         keep = np.concatenate([[True], np.diff(arc) > 1e-9])
@@ -166,6 +170,7 @@ def bench_retime(skills):
             qr, _ = retime.retime(q, DT, limits)
             tr = (len(qr) - 1) * DT
             # retime's contract: v, a limits; jerk the limit or the skill's own at taught timing
+            # (toppra alone is measured against the same v, a)
             own = np.abs(np.diff(q, n=3, axis=0)).max(axis=0) / DT ** 3
             contract = dataclasses.replace(limits, jerk=np.maximum(limits.jerk, own))
             print(f'{label:26s} {taught:7.3f} {tr:7.3f} {traj.duration:7.3f} {tr / traj.duration:10.3f} '

@@ -112,14 +112,18 @@ class BlendNode(Node):
             raise _Failure(f'start_configuration must have 6 values, got {start.size}')
         options = self._options(request.options)
         options.resolved()  # bad scales fail before any generation
-        # Identical requests (a skill used twice, e.g. pick and place) are generated once.
-        cache = {}
-        skills = []
+        # Identical requests (a skill used twice, e.g. pick and place) are generated once, and
+        # all distinct ones are asked for at once (their round trips overlap).
         clock = [time.perf_counter()]
-        for i, step in enumerate(request.steps):
-            key = (step.skill, step.method, tuple(step.start), tuple(step.goal), float(step.duration))
-            if key not in cache:
-                cache[key] = self._generate_step(i, step)
+        keys = [(step.skill, step.method, tuple(step.start), tuple(step.goal), float(step.duration))
+                for step in request.steps]
+        pending = {}
+        for i, (key, step) in enumerate(zip(keys, request.steps)):
+            if key not in pending:
+                pending[key] = (i, step, self._request_step(i, step))
+        cache = {key: self._read_step(i, step, future) for key, (i, step, future) in pending.items()}
+        skills = []
+        for key, step in zip(keys, request.steps):
             g = cache[key]
             skills.append(SkillTrajectory(g.t, g.q, g.covariance, step.skill, step.method, float(step.dwell),
                                           step.gripper, keep_timing=step.duration > 0))
@@ -142,9 +146,13 @@ class BlendNode(Node):
             self._execute(result, response)
 
     def _options(self, msg):
-        vs = msg.velocity_scale or self.defaults['velocity_scale']
-        acs = msg.acceleration_scale or self.defaults['acceleration_scale']
-        js = msg.jerk_scale or self.defaults['jerk_scale']
+        # 0 stays 0 (= the core's default) where the node's default is the core's: a scale the
+        # user did not set does not cap the retiming of a skill (retime.skill_limits)
+        vs, acs, js = (getattr(msg, f'{name}_scale') or (0.0 if self.defaults[f'{name}_scale'] == core
+                                                         else self.defaults[f'{name}_scale'])
+                       for name, core in (('velocity', DEFAULT_VELOCITY_SCALE),
+                                          ('acceleration', DEFAULT_ACCELERATION_SCALE),
+                                          ('jerk', DEFAULT_JERK_SCALE)))
         return SequenceOptions(
             parabolic_blend=msg.parabolic_blend, blend_window=msg.blend_window or self.defaults['blend_window'],
             gmr_tolerance=msg.gmr_tolerance, qp_transition=msg.qp_transition,
@@ -154,7 +162,8 @@ class BlendNode(Node):
             gmr_confidence=self.extra['gmr_confidence'], qp_solver=self.extra['qp_solver'],
             qp_knot_dt=self.extra['qp_knot_dt'])
 
-    def _generate_step(self, i, step):
+    def _request_step(self, i, step):
+        """Validate step ``i`` and send its /lfd/generate_skill request: the future."""
         if step.method not in ('dmp', 'gmr'):
             raise _Failure(f"step {i} ({step.skill}): method must be 'dmp' or 'gmr', not {step.method!r}")
         for name in ('start', 'goal'):
@@ -165,7 +174,11 @@ class BlendNode(Node):
             raise _Failure('lfd node not reachable: /lfd/generate_skill did not appear')
         req = GenerateSkill.Request(skill=step.skill, method=step.method, start=list(step.start),
                                     goal=list(step.goal), duration=float(step.duration), dt=float(self.dt))
-        res = self._wait(self.generate.call_async(req), self.timeout_generate, f'/lfd/generate_skill ({step.skill})')
+        return self.generate.call_async(req)
+
+    def _read_step(self, i, step, future):
+        """The generated step from its answered request (waits for it)."""
+        res = self._wait(future, self.timeout_generate, f'/lfd/generate_skill ({step.skill})')
         if not res.success:
             raise _Failure(f'step {i} ({step.skill}, {step.method}): lfd says: {res.message}')
         t, q, _, _ = joint_trajectory_to_arrays(res.trajectory)

@@ -210,7 +210,7 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
         cov = None if skill.covariance is None else _resample_cov(skill, dt, len(q))
         if opts.retime_skills and not skill.keep_timing:
             try:
-                q, cov = retime.retime(q, dt, _retime_limits(q, dt, limits, opts), cov)
+                q, cov = retime.retime(q, dt, retime_limits(q, dt, limits, opts), cov)
             except retime.RetimeError as exc:
                 raise SequenceError(f'step {i} ({skill.name}): {exc}') from None
         if skill.gripper not in ('',) + GRIPPER_EVENTS:
@@ -242,8 +242,18 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
     return SequenceResult(t, blended, pt, plain, junctions, events, plain_events, jt, pjt, dt)
 
 
-def _retime_limits(q, dt, limits, opts):
-    """A skill's own smoothness (retime.skill_limits), capped by the scales the user set."""
+def retime_limits(q, dt, limits, opts):
+    """The limits skill ``q`` is retimed under: retime.skill_limits, capped by the scales the user set.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n, 6)
+        Skill at taught timing [rad], period ``dt`` [s].
+    limits : Limits
+        The planning limits of ``opts`` (velocity and positions kept).
+    opts : SequenceOptions
+        A scale that is 0 (default) does not cap the skill's own peaks.
+    """
     ceiling = Limits.ceiling()
     a_cap = limits.acceleration if opts.acceleration_scale > 0 else None
     j_cap = limits.jerk if opts.jerk_scale > 0 else None
