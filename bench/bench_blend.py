@@ -289,10 +289,10 @@ def bench_service():
         node.destroy_node()
         rclpy.try_shutdown()
         print(f'lfd exit {lfd.stop()}, blend exit {blend.stop()}')
-        for line in blend.output().splitlines():
-            if 'generate call' in line:
-                print('  blend node:', line.split(']: ')[-1])
-                break
+        # the node's own breakdown of each plan's last call (5 calls per plan, in PLANS order)
+        lines = [line.split(']: ')[-1] for line in blend.output().splitlines() if 'generate call' in line]
+        for plan, line in zip(PLANS, lines[4::5]):
+            print(f'  blend node, {plan}: {line}')
 
 
 if __name__ == '__main__':

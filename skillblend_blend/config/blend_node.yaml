@@ -1,7 +1,8 @@
 blend:
   ros__parameters:
-    dt: 0.002                    # sample period of generation (asked of /lfd/generate_skill), planning,
-                                 #   the limit checks and execution [s]
+    dt: 0.002                    # sample period of planning, the limit checks and execution [s]
+    generate_dt: 0.01            # sample period asked of /lfd/generate_skill [s]; skills are resampled to dt
+                                 #   by a C2 cubic spline (1 urad from generating at dt, a fifth of the message)
     trajectory_dt: 0.01          # [s] between the points of the returned trajectory, a multiple of dt (each with
                                  #   positions, velocities, accelerations; the driver interpolates); 0 = every dt
     defaults:

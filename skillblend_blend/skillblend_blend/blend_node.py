@@ -42,8 +42,9 @@ class _Failure(Exception):  # noqa: N818 - a control-flow signal, not an error t
 
 _OPTIONS = SequenceOptions()
 PARAMETERS = (
-    Param('dt', 0.002, 'sample period of generation (asked of /lfd/generate_skill), planning, the limit checks '
-          'and execution [s]', (1e-4, 0.1)),
+    Param('dt', 0.002, 'sample period of planning, the limit checks and execution [s]', (1e-4, 0.1)),
+    Param('generate_dt', 0.01, 'sample period asked of /lfd/generate_skill [s]; the skills are resampled to dt by '
+          'a C2 cubic spline (1 urad from generating at dt, a fifth of the message)', (1e-4, 0.1)),
     Param('trajectory_dt', 0.01, 'time between the points of the returned trajectory [s], a multiple of dt (each '
           'with positions, velocities, accelerations, which the driver interpolates); 0 = every dt sample',
           (0.0, 1.0)),
@@ -78,7 +79,7 @@ class BlendNode(Node):
         super().__init__('blend')
 
         p = declare(self, PARAMETERS)
-        self.dt, self.trajectory_dt = p['dt'], p['trajectory_dt']
+        self.dt, self.trajectory_dt, self.generate_dt = p['dt'], p['trajectory_dt'], p['generate_dt']
         self.defaults = {name: p[f'defaults.{name}']
                          for name in ('blend_window', 'velocity_scale', 'acceleration_scale', 'jerk_scale')}
         self.extra = {'join': p['join'], 'path_tolerance': p['path_tolerance'], 'lspb_max_gap': p['lspb.max_gap'],
@@ -173,7 +174,7 @@ class BlendNode(Node):
         if not self.generate.wait_for_service(timeout_sec=self.timeout_service):
             raise _Failure('lfd node not reachable: /lfd/generate_skill did not appear')
         req = GenerateSkill.Request(skill=step.skill, method=step.method, start=list(step.start),
-                                    goal=list(step.goal), duration=float(step.duration), dt=float(self.dt))
+                                    goal=list(step.goal), duration=float(step.duration), dt=float(self.generate_dt))
         return self.generate.call_async(req)
 
     def _read_step(self, i, step, future):
