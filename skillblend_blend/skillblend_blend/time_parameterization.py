@@ -23,10 +23,11 @@ from skillblend_driver import ur5e
 UR_MOVEJ_VELOCITY = 1.05        # [rad/s]
 UR_MOVEJ_ACCELERATION = 1.4     # [rad/s^2]
 #: Default planning jerk [rad/s^3]: the movej acceleration is reached in 1.4 / 1.4 = 1 s.
-#: Measured on the real object-B sequence (bench/bench_blend.py, jerk_scale sweep, 50 Hz):
-#: RMS ||jerk|| of the DMP / GMR / mixed plans 2.1 / 3.1 / 2.4 rad/s^3 at 1.4 rad/s^3, 3.1 / 8.6 /
-#: 6.5 at 2.8, 4.1 / 9.1 / 7.0 at 4.2 (each shorter than its plain concatenation under the same
-#: limits): 1.4 is the highest that keeps every plan inside the 3.2 rad/s^3 target.
+#: Measured on the real object-B sequence with the smoothed skills (bench/bench_blend.py,
+#: jerk_scale sweep, 50 Hz): RMS ||jerk|| of the DMP / GMR / mixed plans 1.80 / 1.78 / 1.78
+#: rad/s^3 at 1.4 rad/s^3, 2.24 / 2.26 / 2.24 at 2.1, 2.66 / 2.71 / 2.68 at 2.8, 3.40 / 3.51 /
+#: 3.44 at 4.2, each exactly as long as its plain concatenation (the skills start and end at
+#: rest, so every join is a rest-to-rest move): a higher jerk buys no time on this task.
 DEFAULT_JERK = 1.4
 
 #: Default planning scales (BlendOptions 0 = these): fractions of the UR5e ceilings in
