@@ -160,6 +160,17 @@ class SequenceResult:
     plain_junction_times: list
     dt: float
 
+    def segments(self):
+        """(first, last) sample indices of the parts executed one after the other.
+
+        The plan is cut at each gripper event (a rest point, the last sample of one part and
+        the first of the next); every part starts and ends at rest with zero acceleration.
+        Part k is followed by event k; a part is empty (first == last) where an event is at the
+        start or two events are at one rest point.
+        """
+        bounds = [0] + [e.index for e in self.events] + [len(self.t) - 1]
+        return list(zip(bounds[:-1], bounds[1:]))
+
 
 def sequence(skills, start, end=None, options=None, dt=0.002):
     """Join ``skills`` from ``start`` (and to ``end``) into one smooth trajectory and the baseline.
@@ -199,7 +210,7 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
         cov = None if skill.covariance is None else _resample_cov(skill, dt, len(q))
         if opts.retime_skills and not skill.keep_timing:
             try:
-                q, cov = retime.retime(q, dt, limits, cov)
+                q, cov = retime.retime(q, dt, retime_limits(q, dt, limits, opts), cov)
             except retime.RetimeError as exc:
                 raise SequenceError(f'step {i} ({skill.name}): {exc}') from None
         if skill.gripper not in ('',) + GRIPPER_EVENTS:
@@ -229,6 +240,25 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
     t = np.arange(len(blended)) * dt
     pt = np.arange(len(plain)) * dt
     return SequenceResult(t, blended, pt, plain, junctions, events, plain_events, jt, pjt, dt)
+
+
+def retime_limits(q, dt, limits, opts):
+    """The limits skill ``q`` is retimed under: retime.skill_limits, capped by the scales the user set.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n, 6)
+        Skill at taught timing [rad], period ``dt`` [s].
+    limits : Limits
+        The planning limits of ``opts`` (velocity and positions kept).
+    opts : SequenceOptions
+        A scale that is 0 (default) does not cap the skill's own peaks.
+    """
+    ceiling = Limits.ceiling()
+    a_cap = limits.acceleration if opts.acceleration_scale > 0 else None
+    j_cap = limits.jerk if opts.jerk_scale > 0 else None
+    return retime.skill_limits(q, dt, dataclasses.replace(limits, acceleration=ceiling.acceleration,
+                                                          jerk=ceiling.jerk), a_cap, j_cap)
 
 
 @dataclasses.dataclass

@@ -55,7 +55,9 @@ def test_blended_is_continuous_inside_limits_and_baseline_jumps(moving_ends, wit
     methods = [j.method for j in r.junctions]
     assert all(m.endswith('jerk_limited') or m.endswith('none') for m in methods), methods
     if with_cov:
-        assert any(x.startswith('gmr_tolerance+') for x in methods)
+        # a skill end in motion is bent toward its neighbour; one at rest is not (the join is a
+        # rest-to-rest move there whatever its end point, bending would only add jerk)
+        assert any(x.startswith('gmr_tolerance+') for x in methods) == moving_ends, methods
     assert all(j.residual <= j.gap + 1e-12 for j in r.junctions)
 
 
@@ -196,17 +198,78 @@ def test_the_study_lspb_join_stays_selectable():
         sequence(steps, ur5e.HOME, None, SequenceOptions(join='cubic'))
 
 
+def slow_ended_skills():
+    """smooth_skills' reaches with a twice-warped quintic timing: slow at both ends, fast in the
+    middle (like a taught demo), so the taught timing is well below its own peaks elsewhere."""
+    out = []
+    for sk in smooth_skills(False):
+        x = sk.t / sk.t[-1]
+        for _ in range(3):
+            x = x ** 3 * (10 - 15 * x + 6 * x ** 2)
+        out.append(SkillTrajectory(sk.t, sk.q[0] + np.outer(x, sk.q[-1] - sk.q[0]), None, sk.name, 'dmp'))
+    return out
+
+
 def test_retimed_skills_stay_on_their_path_and_are_faster():
-    # at jerk_scale 0.06 (4.2 rad/s^3): the smoothing window 2 a / j is 0.67 s
-    steps = smooth_skills(False)
-    taught = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(jerk_scale=0.06), DT)
-    fast = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True, jerk_scale=0.06), DT)
-    assert fast.t[-1] < taught.t[-1]
+    # retimed under each skill's own peak |qdd| and jerk: faster where it was slow
+    steps = slow_ended_skills()
+    taught = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT)
+    fast = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True), DT)
+    assert fast.t[-1] < taught.t[-1] - 2.0
+    m, mt = compute_metrics(fast.t, fast.q, rate=50.0), compute_metrics(taught.t, taught.q, rate=50.0)
+    assert m.peak_acceleration.max() <= mt.peak_acceleration.max() * 1.01
+    # a skill already as fast as its own peaks allow keeps its taught timing (never slower)
+    smooth = smooth_skills(False)
+    same = sequence(smooth, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True), DT)
+    assert same.t[-1] <= sequence(smooth, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT).t[-1]
     limits = Limits.ur5e()
     qd = np.diff(fast.q, axis=0) / DT
     assert np.all(np.abs(qd) <= limits.velocity * (1 + 1e-6))
-    assert np.all(np.abs(np.diff(qd, axis=0) / DT) <= limits.acceleration * (1 + 1e-3))
+    # no sample accelerates harder than the taught plan's hardest (its skills' own peak)
+    taught_peak = np.abs(np.diff(taught.q, n=2, axis=0)).max() / DT ** 2
+    assert np.abs(np.diff(qd, axis=0) / DT).max() <= taught_peak * (1 + 1e-3)
     # a step with a duration keeps its timing
     steps[0].keep_timing = True
-    kept = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True, jerk_scale=0.06), DT)
+    kept = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True), DT)
     assert fast.t[-1] < kept.t[-1] < taught.t[-1]
+
+
+@pytest.mark.parametrize('stop', [0.97, 0.995])
+def test_each_executed_part_passes_the_driver_check_when_a_skill_stops_within_a_sample(stop):
+    # A skill cut short of its end with its last sample repeated: zero last velocity, but it
+    # is still decelerating. Taken for a rest end, the part before the gripper event reached
+    # the driver with an acceleration step into the hold (refused: jerk limit exceeded at the
+    # end), or the plan was refused; it must be brought to rest by a jerk-limited move.
+    from skillblend_driver.trajectory_check import check_trajectory
+    a = ur5e.HOME + np.array([0.3, -0.1, 0.0, 0.14, -0.03, -0.5])
+    b = a + np.array([0.4, 0.3, 0.3, -0.6, 0.0, 0.3])
+    t = np.arange(0, 2.0 + DT / 2, DT)
+    s = t / t[-1]
+    x = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+    n = int(stop * len(t))
+    q = a + np.outer(x[:n], b - a)
+    q = np.vstack([q, q[-1:]])
+    back = q[-1] + np.outer(x, a - q[-1])
+    steps = [SkillTrajectory(np.arange(len(q)) * DT, q, name='reach', gripper='close'),
+             SkillTrajectory(t, back, name='back')]
+    r = sequence(steps, a, a, SequenceOptions(), DT)
+    assert r.junctions[1].method == 'jerk_limited'
+    parts = r.segments()
+    assert len(parts) == 2 and parts[0][1] == r.events[0].index
+    for first, last in parts:
+        ts, qs = r.t[first:last + 1] - r.t[first], r.q[first:last + 1]
+        # what the blend node sends: positions and central-difference velocities every dt
+        check_trajectory(ur5e.JOINT_NAMES, ts, qs, np.gradient(qs, ts, axis=0), current_q=qs[0])
+        qd, qdd, _ = derivatives(ts, qs)
+        for end in (0, -1):
+            assert np.abs(qd[end]).max() < 1e-4 and np.abs(qdd[end]).max() < 0.01
+
+
+def test_gmr_ends_at_rest_are_not_bent():
+    # Skills ending and starting at rest (as the learned ones do): bending them inside Σ(t)
+    # added jerk without shortening anything (real object-B GMR plan: RMS jerk 3.8 vs 1.8 rad/s^3).
+    steps = skills(False, with_cov=True)
+    r = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT)
+    m, mp = compute_metrics(r.t, r.q, rate=50.0), compute_metrics(r.plain_t, r.plain_q, rate=50.0)
+    assert not any(j.method.startswith('gmr_tolerance+') for j in r.junctions)
+    assert m.rms_jerk <= mp.rms_jerk * 1.01 and m.duration <= mp.duration + DT
