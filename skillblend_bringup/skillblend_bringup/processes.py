@@ -7,12 +7,16 @@ Each node runs in its own session (a terminal's Ctrl-C reaches only the parent),
 must pass stop signals on: :class:`SignalForwarder` records SIGINT and SIGTERM (what a terminal,
 systemd, docker or a terminal multiplexer send) and :meth:`NodeGroup.stop_all` sends the received
 signal to every node at once, waits for all of them on one deadline and SIGKILLs what is left.
+A parent that dies without passing anything on (SIGKILL, e.g. a timeout that kills it) still takes
+its nodes with it on Linux: each is started with the parent-death signal SIGTERM.
 """
+import ctypes
 import dataclasses
 import os
 import pathlib
 import signal
 import subprocess
+import sys
 import time
 
 #: (package, executable) of every node ``skillblend up`` starts, in start order.
@@ -24,6 +28,15 @@ NODES = {
     'lfd': ('skillblend_lfd', 'lfd'),
     'blend': ('skillblend_blend', 'blend'),
 }
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent():
+    """In the child before exec: SIGTERM when the parent dies (Linux prctl; elsewhere nothing)."""
+    if sys.platform.startswith('linux'):
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
 
 
 def find_executable(package, executable):
@@ -101,7 +114,8 @@ class NodeGroup:
         log_path = self.log_dir / f'{name}.log'
         log = open(log_path, 'a')
         process = subprocess.Popen([str(path)] + parameter_arguments(parameters or {}),
-                                   stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+                                   stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True,
+                                   preexec_fn=_die_with_parent)
         log.close()
         self.nodes[name] = NodeProcess(name, process, log_path)
         return self.nodes[name]

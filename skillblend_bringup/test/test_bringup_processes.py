@@ -194,3 +194,35 @@ def test_sigterm_to_up_stops_the_real_nodes(tmp_path, ros_node):
         assert proc.wait(10.0) == 0, (tmp_path / 'up.log').read_text()
     finally:
         stop_leftovers(proc, pids)
+
+
+def test_nodes_end_when_their_parent_is_killed(prefix, tmp_path):
+    # A parent killed outright (SIGKILL: no chance to pass a signal on, e.g. a test's timeout)
+    # used to leave all six nodes running; the parent-death signal ends them.
+    fake_prefix(prefix, 'fake_pkg', {'traps': TRAPPING})
+    script = ('import sys, time\n'
+              'from skillblend_bringup.processes import NodeGroup\n'
+              f'group = NodeGroup({str(tmp_path / "logs")!r})\n'
+              'node = group.start("traps", package="fake_pkg", executable="traps")\n'
+              'print(node.process.pid, flush=True)\n'
+              'time.sleep(600)\n')
+    parent = subprocess.Popen(['python3', '-c', script], stdout=subprocess.PIPE, text=True, env=os.environ.copy())
+    child = int(parent.stdout.readline())
+    for _ in range(200):       # the node's trap is set once it says 'up' (bounded wait)
+        logs = list((tmp_path / 'logs').glob('traps*'))
+        if logs and 'up' in logs[0].read_text():
+            break
+        time.sleep(0.05)
+    parent.kill()
+    parent.wait()
+    for _ in range(200):       # a bound against a hang (10 s), not a timing assertion
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.05)
+    else:
+        os.kill(child, signal.SIGKILL)
+        pytest.fail('the node outlived its killed parent')
+    log = next((tmp_path / 'logs').glob('traps*')).read_text()
+    assert 'stopped by TERM' in log
