@@ -35,6 +35,10 @@ from skillblend_msgs.action import ExecuteTrajectory
 from skillblend_msgs.msg import TrajectoryMetrics
 from skillblend_msgs.srv import GenerateSkill, SequenceSkills, SetGripper
 
+#: Shortest hold after a gripper event for its command to be timed from the driver's feedback
+#: (25 Hz) instead of splitting the execution there [s].
+GRIPPER_LEAD = 0.2
+
 
 class _Failure(Exception):  # noqa: N818 - a control-flow signal, not an error type users see
     """A request that cannot be served; the message goes to the response."""
@@ -222,15 +226,21 @@ class BlendNode(Node):
             raise _Failure('driver not reachable: /driver/execute_trajectory did not appear')
         executed_t, executed_q, worst = [], [], 0.0
         clock0 = None
-        for k, (a, b) in enumerate(result.segments()):
+        # Where every gripper event is followed by a hold of at least GRIPPER_LEAD, the plan is
+        # one goal and each gripper command is sent when the driver's feedback reaches its event
+        # (during the hold, as the split execution sends it when a part ends): no stop-and-go
+        # between parts, whose round trips (result, gripper, next goal and its check) ran on
+        # the simulated clock as 5-15 s gaps each in the demo. Otherwise the plan is split at
+        # the events.
+        n = len(result.t)
+        timed = bool(result.events) and all(
+            _hold_after(result.q, e.index) * result.dt >= GRIPPER_LEAD for e in result.events)
+        parts = [(0, n - 1)] if timed else result.segments()
+        for k, (a, b) in enumerate(parts):
             if b > a:
                 seg_t = result.t[a:b + 1] - result.t[a]
                 goal = ExecuteTrajectory.Goal(trajectory=self._trajectory(seg_t, result.q[a:b + 1]))
-                handle = self._wait(self.execute.send_goal_async(goal), self.timeout_service, 'execute goal')
-                if not handle.accepted:
-                    raise _Failure(f'driver rejected segment {k}')
-                wrapped = self._wait(handle.get_result_async(), self.timeout_execute, f'execution of segment {k}')
-                res = wrapped.result
+                res = self._run_goal(goal, k, result.events if timed else [], response)
                 worst = max(worst, float(res.max_tracking_error))
                 te, qe, _, _ = joint_trajectory_to_arrays(res.executed)
                 if len(te):
@@ -244,7 +254,7 @@ class BlendNode(Node):
                     executed_q.append(qe)
                 if not res.success:
                     raise _Failure(f'execution of segment {k} failed: {res.message}')
-            if k < len(result.events):
+            if not timed and k < len(result.events):
                 event = result.events[k]
                 self._set_gripper(event.action)
                 response.message += f'; gripper {event.action} at {event.time:.3f} s: done'
@@ -256,6 +266,29 @@ class BlendNode(Node):
             response.executed = arrays_to_joint_trajectory(t[keep], q[keep])
             response.executed_metrics = metrics_message(t[keep], q[keep])
 
+    def _run_goal(self, goal, k, events, response):
+        """Execute one goal; send each of ``events``' gripper commands when the feedback reaches it."""
+        reached = [threading.Event() for _ in events]
+
+        def on_feedback(msg):
+            for event, flag in zip(events, reached):
+                if msg.feedback.time_from_start >= event.time - 1e-6:
+                    flag.set()
+
+        handle = self._wait(self.execute.send_goal_async(goal, feedback_callback=on_feedback), self.timeout_service,
+                            'execute goal')
+        if not handle.accepted:
+            raise _Failure(f'driver rejected segment {k}')
+        done = handle.get_result_async()
+        for event, flag in zip(events, reached):
+            while not flag.wait(0.02) and not done.done():
+                pass
+            if not flag.is_set():
+                break  # the execution ended before the event: its result says why
+            self._set_gripper(event.action)
+            response.message += f'; gripper {event.action} at {event.time:.3f} s: done'
+        return self._wait(done, self.timeout_execute, f'execution of segment {k}').result
+
     def _set_gripper(self, action):
         if not self.gripper.wait_for_service(timeout_sec=self.timeout_service):
             raise _Failure('driver gripper not reachable: /driver/set_gripper did not appear')
@@ -263,6 +296,12 @@ class BlendNode(Node):
                          self.timeout_gripper, 'set_gripper')
         if not res.success:
             raise _Failure(f'gripper {action} failed: {res.message}')
+
+
+def _hold_after(q, index):
+    """Samples after ``index`` at which ``q`` stays where it is at ``index`` [1]."""
+    moved = np.abs(q[index + 1:] - q[index]).max(axis=1) > 1e-12
+    return int(np.argmax(moved)) if moved.any() else len(q) - 1 - index
 
 
 def metrics_message(t, q):

@@ -183,3 +183,32 @@ def test_execute_on_the_sim_driver_with_a_gripper_event(tmp_path, launch_node, r
     ve = np.diff(qe, axis=0) / np.diff(te)[:, None]
     print(f'largest executed velocity step {np.abs(np.diff(ve, axis=0)).max():.4f} rad/s')
     assert np.abs(np.diff(ve, axis=0)).max() < 0.05
+
+
+def test_a_gripper_event_with_a_dwell_is_timed_inside_one_execution(tmp_path, launch_node, ros_node):
+    # With a hold after every event the plan is one goal and the gripper command follows the
+    # driver's feedback: no stop-and-go, so no gap in the executed record (split at the event,
+    # the round trips between the parts showed as 5-15 s of simulated time each in the demo).
+    from skillblend_msgs.msg import SkillStep
+    from skillblend_msgs.srv import LearnSkill, SequenceSkills
+    data = tmp_path / 'data'
+    write_demos(data)
+    launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': False})
+    launch_node('skillblend_lfd', 'lfd', {'skill_dir': str(tmp_path / 'skills'), 'data_dir': str(data)})
+    launch_node('skillblend_blend', 'blend')
+    learn = ros_node.create_client(LearnSkill, '/lfd/learn_skill')
+    seq = ros_node.create_client(SequenceSkills, '/blend/sequence_skills')
+    for skill in ('reach', 'back'):
+        r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method='dmp', demos=[skill]), 120)
+        assert r.success, r.message
+    steps = [SkillStep(skill='reach', method='dmp', gripper='close', dwell=0.5), SkillStep(skill='back', method='dmp')]
+    req = SequenceSkills.Request(steps=steps, start_configuration=ur5e.HOME.tolist(),
+                                 end_configuration=ur5e.HOME.tolist(), options=FULL_OPTIONS, execute=True)
+    res = call_service(ros_node, seq, req, 180)
+    assert res.success, res.message
+    assert 'gripper close at' in res.message and res.message.endswith('done')
+    t_plan, _, _, _ = joint_trajectory_to_arrays(res.trajectory)
+    t, q, _, _ = joint_trajectory_to_arrays(res.executed)
+    assert np.diff(t).max() < 1.5 * DT
+    assert t[-1] - t[0] == pytest.approx(t_plan[-1], abs=0.05)
+    assert np.abs(q[-1] - ur5e.HOME).max() < 0.02
