@@ -5,8 +5,8 @@ Pieces in order: start configuration (at rest) -> skill 1 -> ... -> skill n -> e
 to a stop at its last configuration, held for the dwell, and the event time is reported so the
 executor can pause there. How each junction is closed is :mod:`skillblend_blend.joins`'s job
 (default: jerk-limited, C2; the study's LSPB method on request). With ``retime_skills`` each
-skill is first replayed along its own path as fast as the limits allow
-(:mod:`skillblend_blend.retime`), unless its step gave a duration.
+skill is first replayed along its own path as fast as its own smoothness allows
+(:func:`retime_limits`, :mod:`skillblend_blend.retime`), unless its step gave a duration.
 
 The plain concatenation baseline: the skills as generated, joined by jerk-limited rest-to-rest
 moves under the same limits (a velocity jump wherever a skill does not start or end at rest),
@@ -87,7 +87,9 @@ class SequenceOptions:
     velocity_scale, acceleration_scale, jerk_scale : float
         Fractions of the UR5e limits (0 = the defaults in time_parameterization).
     retime_skills : bool
-        Replay each skill along its path as fast as the limits allow (steps with a duration keep it).
+        Replay each skill along its path as fast as its own taught peak |q̈| and jerk allow
+        (:func:`retime_limits`; capped by a scale only where one is set), never slower than
+        taught; steps with a duration keep it.
     join : str
         'jerk_limited' (default) or 'lspb' (the study's method).
     path_tolerance : float
