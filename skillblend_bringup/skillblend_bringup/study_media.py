@@ -74,11 +74,11 @@ def plan_figures(commander, out, entry, steps, progress):
         Its steps (the junctions are at the ends of all but the last).
     """
     from skillblend_bringup.conversions import options_to_msg, step_to_msg
-    from skillblend_bringup.task import Options
+    from skillblend_bringup.task import EXPERIMENTS
 
     blended = load_trajectory(out / entry['planned_file'])[:2]
-    res = commander.sequence([step_to_msg(s) for s in steps], ur5e.HOME, ur5e.HOME, options_to_msg(Options()),
-                             execute=False)
+    plain_options = options_to_msg(EXPERIMENTS['no_blend'][2])
+    res = commander.sequence([step_to_msg(s) for s in steps], ur5e.HOME, ur5e.HOME, plain_options, execute=False)
     if not res.success:
         raise RuntimeError(f'the plain concatenation was not planned: {res.message}')
     plain = _arrays(res.trajectory)
