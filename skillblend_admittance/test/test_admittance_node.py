@@ -110,7 +110,10 @@ def test_admittance_node_end_to_end(launch_node, ros_node):
     drv.run(BIAS + [0, 0, -160.0, 0, 0, 0], 0.3)
     drv.run(BIAS + [5.0, 0, 0, 0, 0, 0], 0.3)
     drv.settle()
-    assert len(drv.twists) == 1 and np.all(drv.twists[0] == 0.0)
+    # (twists of the push before may still arrive after the clear: only what follows the trip counts)
+    zeros = [i for i, w in enumerate(drv.twists) if np.all(w == 0.0)]
+    assert len(zeros) == 1 and zeros[0] == len(drv.twists) - 1, drv.twists
+    assert all(w[0] > 0 for w in drv.twists[:-1])
     assert 'exceeds the limit 150.0 N' in node.output()
     # Enable again (the bias is taken from the resting reading), then disable: a zero twist, then silence.
     drv.run(BIAS, 0.3)
