@@ -92,7 +92,8 @@ def test_quick_demo_runs_the_pipeline_and_reports_executed_runs(tmp_path):
         assert gap.max() < 0.5 * step + 0.005
         # the arm from the executed trajectory, at FPS in real time (holds over MAX_HOLD fast-forwarded)
         run = animation.on_executed_clock(states, te, qe)
-        assert len(frames) == len(animation.playback_times(run)) <= run.duration * animation.FPS + 1
+        # frames every 1/FPS, plus the last instant
+        assert len(frames) == len(animation.playback_times(run)) <= int(run.duration * animation.FPS) + 2
         assert run.peg_t.min() < 1.0 and run.peg_t.max() > run.duration - 1.0
         assert states.peg_t.size > 50
     # the figures: one per skill, the plan's path and junctions, the trade-off scatter
