@@ -15,11 +15,9 @@ that has no such gate (then nothing guards ``/cmd_twist`` but that consumer).
 A zeroing of the F/T sensor while enabled (``/driver/zero_ft_sensor``) is followed by the filter
 (:func:`skillblend_admittance.ft_filter.sensor_was_zeroed`): no phantom force is left.
 """
-import threading
-
 import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 
@@ -115,14 +113,16 @@ class AdmittanceNode(Node):
         self.filtered_pub = self.create_publisher(WrenchStamped, '/wrench_filtered', 10)
         self.create_subscription(PoseStamped, '/tcp_pose', self.on_pose, 10)
         self.create_subscription(WrenchStamped, '/wrench', self.on_wrench, 10)
-        # The enable service waits for the driver's answer: the client has its own callback group
-        # (spin_node runs 2 threads). Everything else shares the default, mutually exclusive group,
-        # so /wrench is never handled while enable or disable changes the state.
-        self.create_service(SetBool, '~/enable', self.on_enable)
+        # One thread: the enable service is a coroutine that awaits the driver's answer (its own
+        # group, so the answer and /wrench, in the default group, are handled meanwhile); every
+        # state change happens between two callbacks. (A MultiThreadedExecutor cost this node far
+        # more CPU at 500 Hz: on 2 loaded cores the twist stream then paused past the driver's
+        # watchdog and taught demos fell short.)
+        self.create_service(SetBool, '~/enable', self.on_enable, callback_group=ReentrantCallbackGroup())
         self.stop_client = self.create_client(Trigger, '/driver/stop')
-        self.gate_client = (self.create_client(SetBool, gate, callback_group=MutuallyExclusiveCallbackGroup())
-                            if gate else None)
+        self.gate_client = self.create_client(SetBool, gate) if gate else None
         self.zeroings_seen = 0
+        self.requests = 0  # enable/disable requests so far: a later one supersedes an awaiting one
 
     def _now(self):
         return self.get_clock().now().nanoseconds * 1e-9
@@ -131,7 +131,7 @@ class AdmittanceNode(Node):
         self.position, self.quaternion = conversions.pose_to_arrays(msg)
         self.pose_time = self._now()
 
-    def _gate(self, on):
+    async def _gate(self, on):
         """Ask the driver to obey (``on``) or ignore /cmd_twist; return '' or why it failed."""
         if self.gate_client is None:
             return ''
@@ -139,10 +139,13 @@ class AdmittanceNode(Node):
         if not self.gate_client.wait_for_service(timeout_sec=self.gate_timeout):
             return (f'{name} did not appear within {self.gate_timeout} s (is the driver running? a twist consumer '
                     "without that gate needs control.enable_twist_service:='')")
-        done = threading.Event()
         future = self.gate_client.call_async(SetBool.Request(data=bool(on)))
-        future.add_done_callback(lambda _: done.set())
-        if not done.wait(self.gate_timeout):
+        timer = self.create_timer(self.gate_timeout, future.cancel)
+        try:
+            await future
+        finally:
+            self.destroy_timer(timer)
+        if future.cancelled():
             self.gate_client.remove_pending_request(future)
             if on:  # a late "yes" must not leave the gate open with nobody teaching
                 self.gate_client.call_async(SetBool.Request(data=False))
@@ -152,11 +155,13 @@ class AdmittanceNode(Node):
             return f'the driver refused ({name}): {result.message if result is not None else "no response"}'
         return ''
 
-    def on_enable(self, request, response):
+    async def on_enable(self, request, response):
+        self.requests += 1
+        ticket = self.requests
         if not request.data:
             was = self.enabled
             self._disable()
-            failure = self._gate(False)
+            failure = await self._gate(False)
             response.success = not failure
             response.message = 'admittance disabled' if was else 'admittance was not enabled'
             if failure:
@@ -168,7 +173,9 @@ class AdmittanceNode(Node):
                 response.success = False
                 response.message = f'no recent {what} (is the driver running?): admittance not enabled'
                 return response
-        failure = self._gate(True)
+        failure = await self._gate(True)
+        if not failure and ticket != self.requests:
+            failure = 'a later enable/disable request came while the driver answered'
         if failure:
             response.success = False
             response.message = f'admittance not enabled: {failure}'
@@ -225,7 +232,7 @@ class AdmittanceNode(Node):
 
 
 def main(args=None):
-    return spin_node(AdmittanceNode, args, threads=2)
+    return spin_node(AdmittanceNode, args)
 
 
 if __name__ == '__main__':
