@@ -35,7 +35,7 @@ QUICK_EXPERIMENTS = ('no_blend', 'full')
 #: the skills re-generated for a moved object A, also learned as Cartesian DMPs: with start and
 #: goal moved by the same offset a Cartesian DMP reproduces the taught flange path shifted by
 #: exactly that offset (g - y and g - y0 are unchanged), where a joint-space DMP bends it; a peg
-#: in a hole with 1.5 mm clearance needs the straight path.
+#: in a hole with a few mm clearance needs the straight path.
 A_SKILLS = ('insert_a', 'extract_a')
 CARTESIAN = '_cartesian'
 

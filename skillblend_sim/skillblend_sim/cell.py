@@ -51,7 +51,10 @@ PEG_LENGTH = 0.100
 PEG_GRASP_TO_TIP = 0.080
 PEG_MASS = 0.05
 #: Radial clearance between peg and hole walls [m] (the hole is square, side 2 (r + c)).
-HOLE_CLEARANCE = 0.0015
+#: The sim arm is stiff (no compliance in the servo), and the peg's place in the grasp varies by
+#: 1-2 mm with where it sat in B's hole: at 1.5 mm the insertion of a learned skill hit A's rim
+#: in about one run in four (peg 2.2 mm off the axis at the entrance); 3 mm keeps that margin.
+HOLE_CLEARANCE = 0.003
 #: Hole depths [m]. The peg rests on B's bottom; it is inserted INSERT_DEPTH into A.
 HOLE_DEPTH_B = 0.040
 HOLE_DEPTH_A = 0.055

@@ -26,7 +26,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 #: Nominal durations [s] of the cell's skill paths (Up_B and Down_B as in the real demos).
 NOMINAL_DURATIONS = {'up_b': 6.0, 'down_b': 3.0, 'insert_a': 4.0, 'extract_a': 4.0}
-#: Lateral offsets are scaled down on the A paths: the peg has 1.5 mm clearance in A's hole.
+#: Lateral offsets are scaled down on the A paths: the peg has little clearance in A's hole.
 OFFSET_SCALE = {'up_b': 1.0, 'down_b': 1.0, 'insert_a': 0.3, 'extract_a': 0.3}
 
 

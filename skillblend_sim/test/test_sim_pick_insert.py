@@ -63,7 +63,7 @@ def test_peg_is_picked_inserted_into_a_and_extracted(offset):
 
 def test_a_misaligned_peg_is_stopped_by_the_wall_and_the_sensor_feels_it():
     # Script the task for object A 6 mm to the side of where it is: the peg tip meets A's face
-    # (the clearance is 1.5 mm), the wall stops it, and the F/T sensor reads the push back.
+    # (beyond the clearance), the wall stops it, and the F/T sensor reads the push back.
     backend = SimBackend()
     backend.connect()
     wrong = cell.CellGeometry((0.006, 0.0, 0.0))
