@@ -58,9 +58,6 @@ def driver_real_time(node):
     return call_service(node, client, GetParameters.Request(names=['sim.real_time'])).values[0].bool_value
 
 
-@pytest.mark.xfail(strict=False, reason='known regression, open: the second taught down_b demo leaves the path '
-                   'by 16-20 mm (> 10 mm) since the twist gate / workspace braking / zeroing detection '
-                   'changes; the first demo stays inside. Not yet traced to one of them.')
 def test_taught_demos_follow_the_path_and_lfd_learns(launch_node, ros_node, commander, tmp_path):
     # The driver starts in fast mode: teach() switches it to real time for the demos and back.
     start_cell(launch_node, tmp_path, lfd=True, real_time=False, node=ros_node)
