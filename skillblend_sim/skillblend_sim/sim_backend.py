@@ -46,6 +46,10 @@ from skillblend_sim.viewer import open_viewer
 #: The 2F-85 driver joint travels 0 (open) ... 0.8 rad (closed); its actuator takes 0 ... 255.
 _GRIPPER_TRAVEL = 0.8
 _GRIPPER_CTRL_MAX = 255.0
+#: The fingers' command moves at this speed [stroke/s]: 1/0.6 s, 142 mm/s of the 85 mm stroke, as
+#: the 2F-85 at its speed register near maximum (20-150 mm/s). A command that jumped to the goal
+#: slammed the fingers into the peg: 2.4 rad/s^2 at the wrist at 50 Hz while the arm held still.
+GRIPPER_SPEED = 1.0 / 0.6
 #: Damping of the speedL Jacobian pseudo-inverse [m] (keeps joint speeds bounded near singularities).
 _SPEEDL_DAMPING = 0.02
 #: ``a`` of speedStop / servoStop [m/s^2] (both are stopl(a) in ur_rtde's script): ur_rtde's default.
@@ -188,6 +192,7 @@ class SimBackend(RobotBackend):
         self._qdd_ref = np.zeros(6)
         self._twist = np.zeros(6)
         self._gripper_cmd = 1.0
+        self._gripper_ref = 1.0   # the command on its way to _gripper_cmd at GRIPPER_SPEED
         self._bias = np.zeros(6)
         self._external = np.zeros(6)
         self._deadline = None
@@ -235,8 +240,10 @@ class SimBackend(RobotBackend):
         d = self.data
         position, quaternion = self.tcp_pose()
         opening = float(np.clip(1.0 - d.qpos[self._gripper_qadr] / _GRIPPER_TRAVEL, 0.0, 1.0))
-        # As the 2F-85's OBJ: the fingers stopped (slow) before reaching the commanded opening.
-        grasping = abs(d.qvel[self._gripper_vadr]) < 0.05 and abs(opening - self._gripper_cmd) > 0.05
+        # As the 2F-85's OBJ: the fingers stopped (slow) short of the commanded opening, which
+        # their command has reached or run ahead of (so not merely at the start of a move).
+        grasping = (abs(d.qvel[self._gripper_vadr]) < 0.05 and abs(opening - self._gripper_cmd) > 0.05
+                    and abs(opening - self._gripper_ref) > 0.05)
         f = self.faults
         return RobotState(time=float(d.time), q=d.qpos[self._qadr].copy(), qd=d.qvel[self._vadr].copy(),
                           tcp_position=position, tcp_quaternion=quaternion, wrench=self.wrench(),
@@ -379,7 +386,9 @@ class SimBackend(RobotBackend):
         mujoco.mj_mulM(m, d, force, qdd)
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._vadr] = force[self._vadr]
-        d.ctrl[self._gripper_act] = _GRIPPER_CTRL_MAX * (1.0 - self._gripper_cmd)
+        step = GRIPPER_SPEED * self.period
+        self._gripper_ref += float(np.clip(self._gripper_cmd - self._gripper_ref, -step, step))
+        d.ctrl[self._gripper_act] = _GRIPPER_CTRL_MAX * (1.0 - self._gripper_ref)
         self._apply_external()
         # step1 already ran for the current state (positions/velocities); step2 integrates, then
         # step1 brings kinematics and position sensors to the new state for read_state.
