@@ -25,7 +25,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from skillblend_driver import conversions, robot_status, ur5e
 from skillblend_driver.control_loop import ControlLoop, LoopOptions
-from skillblend_driver.node_main import spin_node
+from skillblend_driver.node_main import publish_while_up, spin_node
 from skillblend_driver.node_parameters import declare
 from skillblend_driver.parameter_spec import Param
 from skillblend_driver.subscriber_node import SubscriberNode
@@ -227,11 +227,7 @@ class DriverNode(Node):
 
     # -- loop thread callbacks ----------------------------------------------------------------
     def _publish(self, publisher, msg):
-        try:
-            publisher.publish(msg)
-        except Exception:
-            if self.context.ok():
-                raise
+        publish_while_up(self, publisher, msg)
 
     def publish_state(self, state):
         if not self.context.ok():

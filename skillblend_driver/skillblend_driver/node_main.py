@@ -39,3 +39,17 @@ def spin_node(node_factory, args=None, threads=1):
             # SIGINT's handler shut the context down between try_shutdown's check and its call.
             pass
     return 0
+
+
+def publish_while_up(node, publisher, msg):
+    """Publish ``msg``; after SIGINT/SIGTERM shut the context down meanwhile, do nothing.
+
+    A node's last words on exit (a zero twist, a zero wrench) race the signal handler: the
+    context can go between a check and the publish, which then raises.
+    """
+    try:
+        publisher.publish(msg)
+    except Exception:  # RCLError, or InvalidHandle once the node is being destroyed
+        if node.context.ok():
+            raise
+
