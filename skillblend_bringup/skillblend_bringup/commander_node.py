@@ -103,7 +103,6 @@ class SkillCommander(Node):
         self._service_clients = {}
         self._execute = ActionClient(self, ExecuteTrajectory, EXECUTE_ACTION)
         self._joint_state = None
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos_profile_sensor_data)
         self._goal_handle = None
         self._result_future = None
         self._feedback = None
@@ -292,8 +291,14 @@ class SkillCommander(Node):
         """
         deadline = time.monotonic() + timeout
         self._joint_state = None
-        while self._joint_state is None and time.monotonic() < deadline:
-            rclpy.spin_once(self, timeout_sec=0.05)
+        # Subscribed only while asked: a standing subscription would take every 500 Hz message
+        # whenever this node spins (while it waits on executions and services).
+        sub = self.create_subscription(JointState, '/joint_states', self._on_joint_state, qos_profile_sensor_data)
+        try:
+            while self._joint_state is None and time.monotonic() < deadline:
+                rclpy.spin_once(self, timeout_sec=0.05)
+        finally:
+            self.destroy_subscription(sub)
         if self._joint_state is None:
             raise NodeNotRunningError(f'no /joint_states within {timeout:g} s: '
                                       'is the driver running (`skillblend up`)?')
