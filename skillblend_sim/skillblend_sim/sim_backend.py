@@ -99,6 +99,8 @@ class SimBackend(RobotBackend):
         self.stop_deceleration = float(stop_deceleration)
         self.tcp_offset = tcp_offset
         self._tcp_rotation = Rotation.from_rotvec(tcp_offset[3:])
+        x, y, z, w = self._tcp_rotation.as_quat()
+        self._tcp_quat_wxyz = np.array([w, x, y, z])
         self.protective_stop_force = float(protective_stop_force)
         self.speed_slider = speed_slider
         self.faults = ControllerFaults()
@@ -230,10 +232,14 @@ class SimBackend(RobotBackend):
 
     def tcp_pose(self):
         """TCP position [m], shape (3,), and quaternion (x, y, z, w) in the base frame."""
+        # MuJoCo's own quaternion functions: scipy's Rotation costs ~30x more per call, and this
+        # runs every 2 ms step (it set the sim's pace with the wrench below).
         d = self.data
-        rotation = Rotation.from_matrix(d.site_xmat[self._flange].reshape(3, 3))
-        return d.site_xpos[self._flange] + rotation.apply(self.tcp_offset[:3]), \
-            (rotation * self._tcp_rotation).as_quat()
+        flange, tcp = np.empty(4), np.empty(4)
+        mujoco.mju_mat2Quat(flange, d.site_xmat[self._flange])
+        mujoco.mju_mulQuat(tcp, flange, self._tcp_quat_wxyz)
+        position = d.site_xpos[self._flange] + d.site_xmat[self._flange].reshape(3, 3) @ self.tcp_offset[:3]
+        return position, tcp[[1, 2, 3, 0]]
 
     def read_state(self):
         """Current :class:`RobotState` (sim time; the wrench lags the state by one step)."""
@@ -438,7 +444,7 @@ class SimBackend(RobotBackend):
         # (again every step, as the tool turns).
         arm = self.data.site_xpos[self._flange] - self.data.xipos[self._tool_body]
         self.data.xfrc_applied[self._tool_body, :3] = self._external[:3]
-        self.data.xfrc_applied[self._tool_body, 3:] = self._external[3:] + np.cross(arm, self._external[:3])
+        self.data.xfrc_applied[self._tool_body, 3:] = self._external[3:] + _cross(arm, self._external[:3])
 
     # Sim extras -----------------------------------------------------------------------------------
     def wrench(self):
@@ -452,7 +458,7 @@ class SimBackend(RobotBackend):
         torque = rot @ d.sensordata[self._torque_adr:self._torque_adr + 3]
         weight = self._tool_mass * m.opt.gravity
         lever = d.subtree_com[self._tool_root] - d.site_xpos[self._ft_site]
-        wrench = -np.concatenate([force + weight, torque + np.cross(lever, weight)]) - self._bias
+        wrench = -np.concatenate([force + weight, torque + _cross(lever, weight)]) - self._bias
         if self.ft_noise > 0:
             wrench += self._rng.normal(0.0, self.ft_noise, 6) * np.repeat([1.0, 0.01], 3)
         return wrench
@@ -504,3 +510,9 @@ class SimBackend(RobotBackend):
     def _joint_velocity(self, twist):
         J = self._tcp_jacobian()
         return J.T @ np.linalg.solve(J @ J.T + _SPEEDL_DAMPING ** 2 * np.eye(6), twist)
+
+
+def _cross(a, b):
+    """Cross product of two 3-vectors (numpy's cross costs ~6x more on such small arrays)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
