@@ -388,3 +388,46 @@ def test_reset_sim_restores_the_cell_and_stamps_keep_increasing(launch_node, ros
     # and a trajectory from home runs again (the held reference of before the reset is gone)
     accepted, result, _, _ = execute(ros_node, cosine_trajectory(ur5e.HOME, np.full(6, 0.1), 0.5))
     assert accepted and result.success and result.max_tracking_error < 0.01, result.message
+
+
+def test_gripper_events_of_a_goal_are_commanded_by_the_loop_at_their_time(launch_node, ros_node):
+    from skillblend_msgs.msg import GripperStatus
+
+    start_driver(launch_node, **{'sim.real_time': True})
+    listener = Listener(ros_node)
+    status = []
+    ros_node.create_subscription(GripperStatus, '/driver/gripper_status',
+                                 lambda m: status.append((_seconds(m.header.stamp), m.position)), 1000)
+    listener.wait_ready()
+    q0 = listener.q[-1]
+    client = ActionClient(ros_node, ExecuteTrajectory, '/driver/execute_trajectory')
+    assert client.wait_for_server(timeout_sec=30.0)
+    wait_for(lambda: False, ros_node, 0.3)
+
+    def run(times, positions):
+        future = client.send_goal_async(ExecuteTrajectory.Goal(
+            trajectory=cosine_trajectory(q0, [0.05] * 6, 2.0), gripper_times=times, gripper_positions=positions))
+        assert wait_for(future.done, ros_node, 10.0) and future.result().accepted
+        result_future = future.result().get_result_async()
+        assert wait_for(result_future.done, ros_node, 30.0)
+        return result_future.result().result
+
+    # bad events: refused with the reason, the gripper untouched
+    for times, positions, expected in (([0.5], [], '1 gripper times but 0'), ([0.5], [1.5], r'\[0, 1\]'),
+                                       ([3.0], [0.0], 'inside the trajectory'), ([1.0, 0.5], [0, 1], 'decrease')):
+        result = run(times, positions)
+        assert not result.success and __import__('re').search(expected, result.message), result.message
+    assert min(p for _, p in status) > 0.99
+    # a close at 0.8 s of a 2 s hold: the fingers start moving at that time on the backend's clock
+    # (the cycle's stamp: that of the /joint_states carrying the executed sample of 0.8 s; the
+    # move makes every sample's positions unique)
+    q0 = listener.q[-1]
+    result = run([0.8], [0.0])
+    assert result.success, result.message
+    _, q, _, _ = conversions.joint_trajectory_to_arrays(result.executed)
+    at = [t for t, qj in zip(listener.stamps, listener.q) if np.array_equal(qj, q[400])]
+    assert len(at) == 1
+    moving = [t - at[0] for t, p in status if p < 0.99]
+    assert moving and -1e-6 <= moving[0] <= 0.05, moving[:3]
+    listener.spin(0.5)
+    assert status[-1][1] < 0.05  # closed (nothing between the fingers), 0.6 s after the event

@@ -35,8 +35,8 @@ from skillblend_msgs.action import ExecuteTrajectory
 from skillblend_msgs.msg import TrajectoryMetrics
 from skillblend_msgs.srv import GenerateSkill, SequenceSkills, SetGripper
 
-#: Shortest hold after a gripper event for its command to be timed from the driver's feedback
-#: (25 Hz) instead of splitting the execution there [s].
+#: Shortest hold after a gripper event for the plan to go as one goal, the driver commanding the
+#: gripper at the event's time, instead of splitting the execution there [s].
 GRIPPER_LEAD = 0.2
 
 
@@ -227,11 +227,11 @@ class BlendNode(Node):
         executed_t, executed_q, worst = [], [], 0.0
         clock0 = None
         # Where every gripper event is followed by a hold of at least GRIPPER_LEAD, the plan is
-        # one goal and each gripper command is sent when the driver's feedback reaches its event
-        # (during the hold, as the split execution sends it when a part ends): no stop-and-go
-        # between parts, whose round trips (result, gripper, next goal and its check) ran on
-        # the simulated clock as 5-15 s gaps each in the demo. Otherwise the plan is split at
-        # the events.
+        # one goal carrying the events, which the driver's loop commands at their times on its
+        # own clock: no stop-and-go between parts (whose round trips ran on the simulated clock
+        # as 5-15 s gaps each in the demo), and no ROS latency before a grasp (sent on feedback,
+        # a close landed up to 0.5 s of fast-mode sim time late and the lift dragged the peg).
+        # Otherwise the plan is split at the events.
         n = len(result.t)
         timed = bool(result.events) and all(
             _hold_after(result.q, e.index) * result.dt >= GRIPPER_LEAD for e in result.events)
@@ -267,27 +267,16 @@ class BlendNode(Node):
             response.executed_metrics = metrics_message(t[keep], q[keep])
 
     def _run_goal(self, goal, k, events, response):
-        """Execute one goal; send each of ``events``' gripper commands when the feedback reaches it."""
-        reached = [threading.Event() for _ in events]
-
-        def on_feedback(msg):
-            for event, flag in zip(events, reached):
-                if msg.feedback.time_from_start >= event.time - 1e-6:
-                    flag.set()
-
-        handle = self._wait(self.execute.send_goal_async(goal, feedback_callback=on_feedback), self.timeout_service,
-                            'execute goal')
+        """Execute one goal; the driver commands each of ``events``' gripper actions at its time."""
+        goal.gripper_times = [float(e.time) for e in events]
+        goal.gripper_positions = [1.0 if e.action == 'open' else 0.0 for e in events]
+        handle = self._wait(self.execute.send_goal_async(goal), self.timeout_service, 'execute goal')
         if not handle.accepted:
             raise _Failure(f'driver rejected segment {k}')
-        done = handle.get_result_async()
-        for event, flag in zip(events, reached):
-            while not flag.wait(0.02) and not done.done():
-                pass
-            if not flag.is_set():
-                break  # the execution ended before the event: its result says why
-            self._set_gripper(event.action)
-            response.message += f'; gripper {event.action} at {event.time:.3f} s: done'
-        return self._wait(done, self.timeout_execute, f'execution of segment {k}').result
+        result = self._wait(handle.get_result_async(), self.timeout_execute, f'execution of segment {k}').result
+        if result.success:
+            response.message += ''.join(f'; gripper {e.action} at {e.time:.3f} s: done' for e in events)
+        return result
 
     def _set_gripper(self, action):
         if not self.gripper.wait_for_service(timeout_sec=self.timeout_service):

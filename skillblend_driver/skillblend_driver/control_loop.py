@@ -445,6 +445,8 @@ class ControlLoop:
             self._end_job(job, 'canceled', f'canceled at t = {streamer.time:.3f} s of {streamer.duration:.3f} s',
                           stop=True)
             return
+        for position in job.due_gripper_events(streamer.time):
+            self._command_gripper(position)
         if streamer.done:
             self._settle(job, state)
             return
@@ -456,6 +458,20 @@ class ControlLoop:
             self._log('error', f'trajectory aborted: {exc}')
             return
         self._servo_reference = np.array(setpoint, dtype=float)
+
+    def _command_gripper(self, position):
+        """A gripper event of the running trajectory: from the loop, or a worker where it blocks."""
+        if not self.backend.gripper_blocks:
+            self.backend.set_gripper(position)
+            return
+
+        def command():
+            try:
+                self.backend.set_gripper(position)
+            except (RuntimeError, ValueError, OSError) as exc:
+                self._log('error', f'gripper event ({position:.3f}) failed: {exc}')
+
+        threading.Thread(target=command, name='gripper event', daemon=True).start()
 
     def _settle(self, job, state):
         """After the last setpoint: succeed within goal_tolerance, else hold up to goal_time."""

@@ -4,7 +4,8 @@ Translation only: parameters and messages in, :class:`~skillblend_driver.control
 (the 500 Hz control thread) underneath. Topics: ``/joint_states``, ``/tcp_pose``, ``/wrench``,
 ``~/robot_status``, ``~/gripper_status`` out, ``/cmd_twist`` in (speedL, watchdog, only while ``~/enable_twist`` is on);
 sim only: ``/sim/external_wrench`` in and ``/sim/{peg,object_a,object_b}_pose`` out. Action
-``~/execute_trajectory``, services ``~/stop``, ``~/set_gripper``, ``~/zero_ft_sensor``,
+``~/execute_trajectory`` (its goal may carry gripper events, commanded by the loop at their
+trajectory time), services ``~/stop``, ``~/set_gripper``, ``~/zero_ft_sensor``,
 ``~/enable_twist``; sim only ``~/reset_sim``, ``~/sim/set_fault``.
 """
 import importlib
@@ -29,7 +30,7 @@ from skillblend_driver.node_main import publish_while_up, spin_node
 from skillblend_driver.node_parameters import declare
 from skillblend_driver.parameter_spec import Param
 from skillblend_driver.subscriber_node import SubscriberNode
-from skillblend_driver.trajectory_check import TrajectoryError, check_trajectory
+from skillblend_driver.trajectory_check import TrajectoryError, check_gripper_events, check_trajectory
 from skillblend_driver.trajectory_job import TrajectoryJob
 from skillblend_driver.workspace import Workspace
 from skillblend_msgs.action import ExecuteTrajectory
@@ -344,7 +345,7 @@ class DriverNode(Node):
         result = ExecuteTrajectory.Result()
         job = None
         try:
-            job = self._start(goal_handle.request.trajectory)
+            job = self._start(goal_handle.request)
         except (TrajectoryError, ValueError, RuntimeError) as exc:
             result.success, result.message = False, f'trajectory rejected: {exc}'
         if job is None:
@@ -389,7 +390,8 @@ class DriverNode(Node):
             if self.context.ok():
                 raise
 
-    def _start(self, msg):
+    def _start(self, goal):
+        msg = goal.trajectory
         t, q, qd, qdd = conversions.joint_trajectory_to_arrays(msg)
         state, start = self.loop.state, self.loop.start_reference()
         if state is None or start is None:
@@ -397,7 +399,8 @@ class DriverNode(Node):
         checked = check_trajectory(msg.joint_names, t, q, qd, qdd, current_q=start, current_qd=state.qd,
                                    start_tolerance=self.get_parameter('start_tolerance').value,
                                    period=self.backend.period)
-        job = TrajectoryJob(checked, start_q=start)
+        events = check_gripper_events(goal.gripper_times, goal.gripper_positions, float(t[-1]))
+        job = TrajectoryJob(checked, start_q=start, gripper_events=events)
         reason = self.loop.submit(job)
         if reason:
             raise RuntimeError(reason)

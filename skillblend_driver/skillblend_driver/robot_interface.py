@@ -111,6 +111,9 @@ class RobotBackend(abc.ABC):
 
     #: Control period [s].
     period = 0.002
+    #: True where ``set_gripper`` talks to a device (too slow for the loop: it is called from a
+    #: worker thread); False where it only stores a target (called from the loop itself).
+    gripper_blocks = True
 
     @abc.abstractmethod
     def connect(self):

@@ -272,3 +272,30 @@ def check_commanded_path(trajectory, start_q, start_qd=None, period=ur5e.CONTROL
         j = (path[3 * k:] - 3 * path[2 * k:-k] + 3 * path[k:-2 * k] - path[:-3 * k]) / h ** 3
         refuse('jerk', j, JERK_TOLERANCE * np.asarray(jerk_limits), 'rad/s^3', times[:-3 * k], 3 * h,
                f'measured at {SMOOTHNESS_RATE:g} Hz, {JERK_TOLERANCE:g} x the UR5e jerk ceiling')
+
+
+def check_gripper_events(times, positions, duration):
+    """Gripper events of a trajectory goal -> [(time [s], opening)], or TrajectoryError.
+
+    Parameters
+    ----------
+    times : sequence of float
+        Trajectory times [s], non-decreasing, inside [0, ``duration``].
+    positions : sequence of float
+        One opening per time, 0 closed ... 1 open.
+    duration : float
+        The trajectory's duration [s].
+    """
+    times, positions = np.asarray(times, dtype=float), np.asarray(positions, dtype=float)
+    if times.shape != positions.shape:
+        raise TrajectoryError(f'{times.size} gripper times but {positions.size} gripper positions')
+    if not (np.all(np.isfinite(times)) and np.all(np.isfinite(positions))):
+        raise TrajectoryError('gripper times and positions must be finite')
+    if np.any(positions < 0.0) or np.any(positions > 1.0):
+        raise TrajectoryError('gripper positions must be in [0, 1] (0 closed, 1 open)')
+    if np.any(np.diff(times) < 0.0):
+        raise TrajectoryError('gripper times must not decrease')
+    if times.size and (times[0] < 0.0 or times[-1] > duration + 1e-9):
+        raise TrajectoryError(f'gripper times must be inside the trajectory (0 ... {duration:.3f} s)')
+    return list(zip(times.tolist(), positions.tolist()))
+

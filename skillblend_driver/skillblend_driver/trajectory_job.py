@@ -12,10 +12,17 @@ class TrajectoryJob:
     Parameters
     ----------
     trajectory : skillblend_driver.trajectory_check.CheckedTrajectory
+    start_q : array_like, shape (6,), optional
+    gripper_events : sequence of (float, float), optional
+        (trajectory time [s], opening 0 closed ... 1 open), in time order: the loop commands the
+        gripper in the first cycle whose trajectory time has reached each.
     """
 
-    def __init__(self, trajectory, start_q=None):
+    def __init__(self, trajectory, start_q=None, gripper_events=()):
         self.trajectory = trajectory
+        self.gripper_events = [(float(t), float(p)) for t, p in gripper_events]
+        #: how many of ``gripper_events`` the loop has commanded
+        self.gripper_commanded = 0
         #: Where the check assumed streaming starts [rad], shape (6,), or None (not checked).
         self.start_q = None if start_q is None else np.asarray(start_q, dtype=float).copy()
         self.streamer = None
@@ -70,6 +77,15 @@ class TrajectoryJob:
                                f'{goal_time:.3f} s after the end (goal_tolerance {goal_tolerance:.4f} rad)')
         self._settle_steps += 1
         return None
+
+    def due_gripper_events(self, time):
+        """Openings of the events due at trajectory time ``time`` [s] not commanded yet (marks them)."""
+        due = []
+        while self.gripper_commanded < len(self.gripper_events) and \
+                self.gripper_events[self.gripper_commanded][0] <= time + 1e-9:
+            due.append(self.gripper_events[self.gripper_commanded][1])
+            self.gripper_commanded += 1
+        return due
 
     def _finish(self, status, message):
         self.status, self.message = status, message

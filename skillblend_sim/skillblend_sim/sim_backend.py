@@ -86,6 +86,9 @@ class SimBackend(RobotBackend):
         Open the live viewer (:mod:`skillblend_sim.viewer`); :attr:`viewer_problem` says why not.
     """
 
+    #: set_gripper only stores the fingers' target: the loop may call it (at an exact sim time).
+    gripper_blocks = False
+
     def __init__(self, *, real_time=False, object_a_offset=(0.0, 0.0, 0.0), seed=0, ft_noise=0.0,
                  q0=None, stop_deceleration=DEFAULT_STOP_DECELERATION, tcp_offset=(0.0,) * 6,
                  protective_stop_force=DEFAULT_PROTECTIVE_STOP_FORCE, speed_slider=1.0, viewer=False):
