@@ -4,6 +4,7 @@ Only message translation and service/action plumbing; the work is in
 :mod:`skillblend_blend.sequencer`. The service callback waits on other services, so it runs
 in a ReentrantCallbackGroup on a MultiThreadedExecutor and every wait has a timeout.
 """
+import copy
 import threading
 import time
 
@@ -128,8 +129,18 @@ class BlendNode(Node):
                 pending[key] = (i, step, self._request_step(i, step))
         cache = {key: self._read_step(i, step, future) for key, (i, step, future) in pending.items()}
         skills = []
-        for key, step in zip(keys, request.steps):
+        for i, (key, step) in enumerate(zip(keys, request.steps)):
             g = cache[key]
+            before = request.steps[i - 1] if i else None
+            if before is not None and before.gripper and not len(step.start):
+                # After a grasp or a release the arm is where the last skill stopped, holding the
+                # object or just letting it go: the next skill starts there (generated from that
+                # start) instead of a join closing the learned skills' gap in place. That gap (GMR
+                # Up_B's end 4-6 mm below or above Down_B's start) pressed the held peg into B's
+                # floor, and it jolted free as the lift began (0.9 rad/s^2 at the wrist).
+                chained = copy.deepcopy(step)
+                chained.start = skills[-1].q[-1].tolist()
+                g = self._read_step(i, chained, self._request_step(i, chained))
             skills.append(SkillTrajectory(g.t, g.q, g.covariance, step.skill, step.method, float(step.dwell),
                                           step.gripper, keep_timing=step.duration > 0))
         end = np.asarray(request.end_configuration, dtype=float) if len(request.end_configuration) else None

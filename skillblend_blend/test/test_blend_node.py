@@ -186,11 +186,13 @@ def test_execute_on_the_sim_driver_with_a_gripper_event(tmp_path, launch_node, r
 
 
 def test_a_gripper_event_with_a_dwell_is_timed_inside_one_execution(tmp_path, launch_node, ros_node):
-    # With a hold after every event the plan is one goal and the gripper command follows the
-    # driver's feedback: no stop-and-go, so no gap in the executed record (split at the event,
-    # the round trips between the parts showed as 5-15 s of simulated time each in the demo).
+    # With a hold after every event the plan is one goal carrying the gripper events: no
+    # stop-and-go, so no gap in the executed record (split at the event, the round trips between
+    # the parts showed as 5-15 s of simulated time each in the demo).
+    import re
+
     from skillblend_msgs.msg import SkillStep
-    from skillblend_msgs.srv import LearnSkill, SequenceSkills
+    from skillblend_msgs.srv import GenerateSkill, LearnSkill, SequenceSkills
     data = tmp_path / 'data'
     write_demos(data)
     launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': False})
@@ -212,3 +214,19 @@ def test_a_gripper_event_with_a_dwell_is_timed_inside_one_execution(tmp_path, la
     assert np.diff(t).max() < 1.5 * DT
     assert t[-1] - t[0] == pytest.approx(t_plan[-1], abs=0.05)
     assert np.abs(q[-1] - ur5e.HOME).max() < 0.02
+    # After the grasp the next skill starts where the arm stopped: with reach's goal moved 0.03
+    # rad (from back's start 0.06 rad), back is generated from there (no gap left for a join to
+    # close while holding)
+    goal = ros_node.create_client(GenerateSkill, '/lfd/generate_skill')
+    reach_end = np.array(call_service(ros_node, goal, GenerateSkill.Request(skill='reach', method='dmp'))
+                         .trajectory.points[-1].positions) - 0.03
+    for gripper in ('close', ''):
+        steps = [SkillStep(skill='reach', method='dmp', gripper=gripper, dwell=0.5, goal=reach_end.tolist()),
+                 SkillStep(skill='back', method='dmp')]
+        res = call_service(ros_node, seq, SequenceSkills.Request(
+            steps=steps, start_configuration=ur5e.HOME.tolist(), end_configuration=ur5e.HOME.tolist(),
+            options=FULL_OPTIONS, execute=False), 180)
+        assert res.success, res.message
+        found = re.search(r'reach rest->back: \w+ \(gap ([\d.]+)', res.message)
+        assert found, res.message
+        assert (float(found.group(1)) < 1e-3) if gripper else (float(found.group(1)) > 0.02), res.message
