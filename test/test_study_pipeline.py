@@ -16,6 +16,7 @@ from rosbags.highlevel import AnyReader
 
 from skillblend_blend.metrics import SMOOTHNESS_RATE, compute_metrics
 from skillblend_bringup import animation
+from skillblend_bringup.task import FULL_ACCELERATION
 from skillblend_bringup.trajectory_io import load_trajectory
 from skillblend_driver import ur5e
 
@@ -50,20 +51,25 @@ def test_quick_demo_runs_the_pipeline_and_reports_executed_runs(tmp_path):
     np.testing.assert_allclose(q[0], ur5e.HOME, atol=0.01)
     np.testing.assert_allclose(q[-1], ur5e.HOME, atol=0.01)
     assert (out / full['plot']).stat().st_size > 10_000
-    # executed within the limits, and smoother than the plain concatenation of the same skills
+    # executed within the limits
     assert np.all(np.array(m['peak_acceleration']) < ur5e.ACCELERATION_LIMITS)
     # the plan: no longer than its plain concatenation (jerk-limited rest-to-rest moves under the
-    # same limits, so the peaks are both the planning limit: 1.4 rad/s^2, about 1.2 at 50 Hz)
+    # same limits), inside the full method's acceleration limit
     assert full['metrics']['duration'] <= full['unblended_metrics']['duration'] + 1e-9
-    assert max(full['metrics']['peak_acceleration']) <= 1.4 * 1.02
-    # plain concatenation either executed, or the driver refused it for a limit its joins exceed
-    # (measured jerk is not compared: third differences of measured positions are servo noise)
-    if plain['success']:
-        # (whether the peg went in is reported for it, not required: taught demos vary by ~1 cm)
-        assert plain['executed_file'] and isinstance(plain['task_success'], bool)
-    else:
-        assert 'limit exceeded' in plain['message'], plain['message']
-        assert 'not executed' in (out / 'index.md').read_text()
+    assert max(full['metrics']['peak_acceleration']) <= FULL_ACCELERATION * 1.02
+    # The product's promise, as executed (50 Hz finite differences of the measured positions):
+    # faster than the DMP skills played back to back with movej between them, under half its
+    # peak acceleration, a lower RMS jerk. (Whether the peg went in is reported for no_blend,
+    # not required of it.)
+    assert plain['success'], plain['message']
+    assert plain['executed_file'] and isinstance(plain['task_success'], bool)
+    p = load_trajectory(out / plain['executed_file'])
+    mp = compute_metrics(p[0], p[1], rate=SMOOTHNESS_RATE).to_dict()
+    assert m['duration'] < mp['duration']
+    assert max(m['peak_acceleration']) < 0.5 * max(mp['peak_acceleration'])
+    assert m['rms_jerk'] < mp['rms_jerk']
+    assert '**full against no_blend** (faster, under half the peak acceleration, lower RMS jerk): kept.' in (
+        out / 'index.md').read_text()
 
     variant = results['variant']
     assert variant['success'] and variant['task_success'], variant.get('message')

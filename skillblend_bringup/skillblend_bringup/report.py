@@ -88,6 +88,28 @@ def _table(entries, metrics_key, extra_columns=()):
     return '\n'.join(lines)
 
 
+def promise(entries, method='full', reference='no_blend'):
+    """Lines saying whether ``method`` executed smoother and faster than ``reference``.
+
+    The product's promise, as the study measures it: shorter, under half the peak abs(q̈) and a
+    lower RMS jerk, all from the executed joint states. Empty when either did not execute.
+    """
+    runs = {e['name']: e.get('executed_metrics') for e in entries if e.get('success')}
+    m, r = runs.get(method), runs.get(reference)
+    if not (m and r):
+        return []
+    peak_m, peak_r = max(m['peak_acceleration']), max(r['peak_acceleration'])
+    checks = [('duration', m['duration'], r['duration'], 's', m['duration'] < r['duration']),
+              ('peak abs(qdd)', peak_m, peak_r, 'rad/s²', peak_m < 0.5 * peak_r),
+              ('RMS jerk', m['rms_jerk'], r['rms_jerk'], 'rad/s³', m['rms_jerk'] < r['rms_jerk'])]
+    kept = all(ok for *_, ok in checks)
+    lines = [f'**{method} against {reference}** (faster, under half the peak acceleration, lower RMS jerk): '
+             + ('kept.' if kept else '**not kept**.'), '']
+    lines += [f'- {label}: {a:.3f} vs {b:.3f} {unit} ({a / b:.2f} x){"" if ok else " **missed**"}'
+              for label, a, b, unit, ok in checks]
+    return lines + ['']
+
+
 def _yes_no(value):
     return '–' if value is None else ('yes' if value else '**no**')
 
@@ -102,13 +124,12 @@ def render_page(results):
         lines += [f"Skills from: {meta['mode']}.", '']
     lines += ['## Executed runs', '',
               'Figures from the joint states measured in simulation while each trajectory was executed '
-              '(500 Hz), not from the plan. The executed duration includes the holds while the gripper '
-              'service runs: the simulation keeps running (fast mode) through that ROS round trip, so '
-              'compare motion durations in the planned table below.', '']
+              '(500 Hz; smoothness by finite differences at 50 Hz), not from the plan.', '']
     extra = (('max tracking error [rad]', lambda e: _cell(e, 'max_tracking_error', '{:.4f}')),
              ('task done', lambda e: _yes_no(e.get('task_success')) if e.get('success') else 'not executed'),
              ('velocity jump [rad/s]', lambda e: _cell(e.get('executed_metrics'), 'max_velocity_jump', '{:.4f}')))
     lines += [_table(entries, 'executed_metrics', extra), '']
+    lines += promise(entries)
     lines += ['## Planned trajectories against plain concatenation', '',
               'The blend node returns, for every request, the planned trajectory and the same skills '
               'played back to back with straight rest-to-rest joint moves between them.', '']

@@ -22,7 +22,7 @@ import numpy as np
 from skillblend_bringup import report, study_media
 from skillblend_bringup.layout import node_parameters
 from skillblend_bringup.processes import NodeGroup
-from skillblend_bringup.task import EXPERIMENTS, Step, reference_steps
+from skillblend_bringup.task import EXPERIMENTS, GRIPPER_DWELL, Step, reference_steps
 from skillblend_bringup.trajectory_io import save_trajectory
 from skillblend_driver import ur5e
 
@@ -346,6 +346,9 @@ def run(out, demos=None, n_demos=5, quick=False, experiments=None, data_dir=None
     report.write_results(out, results)
     page = report.write_report(out)
     progress.say(f'report: {page}')
+    for line in report.promise(results['experiments']):
+        if line:
+            progress.say(line)
     for e in results['experiments']:
         if not e['success']:
             # A plan the driver refuses (plain concatenation: the joins the blends would smooth)
@@ -381,8 +384,10 @@ def _figures(study, results, bags, real):
 
 
 def _real_steps(method):
-    return [Step(skill='up_b', method=method, gripper='close', dwell=0.6), Step(skill='down_b', method=method),
-            Step(skill='up_b', method=method, gripper='open', dwell=0.6), Step(skill='down_b', method=method)]
+    return [Step(skill='up_b', method=method, gripper='close', dwell=GRIPPER_DWELL),
+            Step(skill='down_b', method=method),
+            Step(skill='up_b', method=method, gripper='open', dwell=GRIPPER_DWELL),
+            Step(skill='down_b', method=method)]
 
 
 def _variant(study):

@@ -18,9 +18,12 @@ import numpy as np
 import yaml
 
 from skillblend_blend.sequencer import SequenceError, SequenceOptions
+from skillblend_blend.time_parameterization import UR_MOVEJ_ACCELERATION, UR_MOVEJ_VELOCITY
 from skillblend_driver import ur5e
 
 METHODS = ('dmp', 'gmr')
+#: Hold at each gripper event [s]: the study's 1 s (the 2F-85 takes ~0.5 s to close on the peg).
+GRIPPER_DWELL = 1.0
 GRIPPER = ('', 'open', 'close')
 
 
@@ -110,11 +113,11 @@ def reference_steps(method_b='dmp', method_a='dmp', goals=None):
         return Step(skill=skill, method=method, goal=tuple(goals.get(skill, ())), **kw)
 
     return [
-        step('up_b', method_b, gripper='close', dwell=0.6),
+        step('up_b', method_b, gripper='close', dwell=GRIPPER_DWELL),
         step('down_b', method_b),
         step('insert_a', method_a),
         step('extract_a', method_a),
-        step('up_b', method_b, gripper='open', dwell=0.6),
+        step('up_b', method_b, gripper='open', dwell=GRIPPER_DWELL),
         step('down_b', method_b),
     ]
 
@@ -122,12 +125,20 @@ def reference_steps(method_b='dmp', method_a='dmp', goals=None):
 _NONE = dict(parabolic_blend=False, gmr_tolerance=False, qp_transition=False, time_parameterize=False)
 _QP_TP = dict(parabolic_blend=True, qp_transition=True, time_parameterize=True, gmr_tolerance=False)
 
+#: Without blending, a UR program moves between skills with movej at its defaults (the planning
+#: defaults, UR_MOVEJ_*): a trapezoidal speed profile, i.e. jerk at what the arm allows. As a jerk scale:
+MOVEJ_JERK_SCALE = 1.0
+#: The full method's acceleration limit [rad/s^2]: under half of movej's, to show the promise
+#: (smoother and faster than playing the skills back to back) with margin.
+FULL_ACCELERATION = 0.65
+
 #: The reference study's experiment matrix: name -> (method at B, method at A, options, what it shows).
 EXPERIMENTS = {
-    'no_blend': ('dmp', 'dmp', SequenceOptions(**_NONE),
-                 'DMP skills played back to back, straight rest-to-rest transfers'),
+    'no_blend': ('dmp', 'dmp', SequenceOptions(**_NONE, jerk_scale=MOVEJ_JERK_SCALE),
+                 f'DMP skills played back to back, rest-to-rest transfers as movej ({UR_MOVEJ_VELOCITY} rad/s, '
+                 f'{UR_MOVEJ_ACCELERATION} rad/s², trapezoidal)'),
     'blend': ('dmp', 'dmp', SequenceOptions(**{**_NONE, 'parabolic_blend': True}),
-              'DMP skills joined by parabolic (LSPB) blends'),
+              'DMP skills joined by jerk-limited blends'),
     'dmp_only': ('dmp', 'dmp', SequenceOptions(**{**_NONE, 'parabolic_blend': True, 'time_parameterize': True}),
                  'DMP for every skill, blends, time-parameterised transfers'),
     'gmr_only': ('gmr', 'gmr', SequenceOptions(**{**_NONE, 'parabolic_blend': True, 'time_parameterize': True}),
@@ -136,6 +147,7 @@ EXPERIMENTS = {
     'gmr_qp': ('gmr', 'gmr', SequenceOptions(**_QP_TP), 'GMR skills, QP transitions'),
     'dmp_b_gmr_a': ('dmp', 'gmr', SequenceOptions(**_QP_TP), 'DMP at B, GMR at A, QP transitions'),
     'gmr_b_dmp_a': ('gmr', 'dmp', SequenceOptions(**_QP_TP), 'GMR at B, DMP at A, QP transitions'),
-    'full': ('gmr', 'gmr', SequenceOptions(),
-             'blend + GMR tolerance + QP + time parameterisation'),
+    'full': ('gmr', 'gmr', SequenceOptions(retime_skills=True,
+                                           acceleration_scale=FULL_ACCELERATION / ur5e.ACCELERATION_LIMITS[0]),
+             f'every join method, GMR tolerance, skills retimed along their paths, at {FULL_ACCELERATION} rad/s²'),
 }

@@ -1,4 +1,5 @@
 """Task files, the experiment matrix, results.json and the report page."""
+import dataclasses
 import json
 import re
 
@@ -8,7 +9,7 @@ import pytest
 from skillblend_blend.sequencer import SequenceOptions
 from skillblend_bringup import report
 from skillblend_bringup.cli import parse_step
-from skillblend_bringup.task import EXPERIMENTS, Step, load_task, reference_steps
+from skillblend_bringup.task import EXPERIMENTS, FULL_ACCELERATION, Step, load_task, reference_steps
 from skillblend_bringup.trajectory_io import load_trajectory, save_trajectory
 from skillblend_driver import ur5e
 
@@ -52,8 +53,13 @@ def test_reference_task_and_matrix():
     assert full.parabolic_blend and full.gmr_tolerance and full.qp_transition and full.time_parameterize
     none = EXPERIMENTS['no_blend'][2]
     assert not (none.parabolic_blend or none.gmr_tolerance or none.qp_transition or none.time_parameterize)
-    # one options type: the defaults of a task are every join on
-    assert full == SequenceOptions()
+    # one options type: the defaults of a task are every join on; the full method adds retimed
+    # skills under a lower acceleration, no blending moves as movej (1.4 rad/s^2, jerk unbounded
+    # but for the arm's own limit)
+    assert dataclasses.replace(full, retime_skills=False, acceleration_scale=0.0) == SequenceOptions()
+    assert full.retime_skills and np.allclose(full.limits().acceleration, FULL_ACCELERATION)
+    assert 2 * FULL_ACCELERATION < none.limits().acceleration.min() == pytest.approx(1.4)
+    assert np.allclose(none.limits().jerk, ur5e.JERK_LIMITS)
 
 
 def test_parse_step():
@@ -99,6 +105,24 @@ def test_report_has_a_row_with_numbers_for_every_experiment(tmp_path):
     rows = [line for line in page.splitlines() if line.startswith('| no_blend') or line.startswith('| full')]
     assert len(rows) == 4  # executed + planned tables
     assert '31.25' in page and '2.500' in page and '0.0042' in page and 'data/demos' in page
+
+
+def test_the_promise_is_judged_on_all_three_figures():
+    def run(name, duration, peak, jerk, success=True):
+        entry = _entry(name, duration, peak)
+        entry['executed_metrics'] = {**entry['executed_metrics'], 'rms_jerk': jerk}
+        return {**entry, 'success': success}
+
+    kept = report.promise([run('no_blend', 60.0, 1.4, 10.0), run('full', 55.0, 0.65, 1.5)])
+    assert 'kept.' in kept[0] and '55.000 vs 60.000 s (0.92 x)' in kept[2] and 'missed' not in ''.join(kept)
+    # exactly half the peak is not under half; each figure is reported on its own
+    half = report.promise([run('no_blend', 60.0, 1.4, 10.0), run('full', 55.0, 0.7, 1.5)])
+    assert 'not kept' in half[0] and [line.endswith('**missed**') for line in half[2:5]] == [False, True, False]
+    slower = report.promise([run('no_blend', 60.0, 1.4, 10.0), run('full', 61.0, 0.6, 11.0)])
+    assert [line.endswith('**missed**') for line in slower[2:5]] == [True, False, True]
+    assert report.promise([run('no_blend', 60.0, 1.4, 10.0, success=False), run('full', 55.0, 0.6, 1.0)]) == []
+    page = report.render_page({'experiments': [run('no_blend', 60.0, 1.4, 10.0), run('full', 55.0, 0.65, 1.5)]})
+    assert '**full against no_blend**' in page
 
 
 def test_report_refuses_a_missing_or_malformed_results_file(tmp_path):
