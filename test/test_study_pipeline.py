@@ -59,10 +59,9 @@ def test_quick_demo_runs_the_pipeline_and_reports_executed_runs(tmp_path):
     assert max(full['metrics']['peak_acceleration']) <= FULL_ACCELERATION * 1.02
     # The product's promise, as executed (50 Hz finite differences of the measured positions):
     # faster than the DMP skills played back to back with movej between them, under half its
-    # peak acceleration, a lower RMS jerk. (Whether the peg went in is reported for no_blend,
-    # not required of it.)
+    # peak acceleration, a lower RMS jerk; both put the peg in A and back in B.
     assert plain['success'], plain['message']
-    assert plain['executed_file'] and isinstance(plain['task_success'], bool)
+    assert plain['executed_file'] and plain['task_success'], plain['message']
     p = load_trajectory(out / plain['executed_file'])
     mp = compute_metrics(p[0], p[1], rate=SMOOTHNESS_RATE).to_dict()
     assert m['duration'] < mp['duration']
