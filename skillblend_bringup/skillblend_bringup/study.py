@@ -37,6 +37,8 @@ QUICK_EXPERIMENTS = ('no_blend', 'full')
 #: exactly that offset (g - y and g - y0 are unchanged), where a joint-space DMP bends it; a peg
 #: in a hole with a few mm clearance needs the straight path.
 A_SKILLS = ('insert_a', 'extract_a')
+#: How far above the pick the peg is let go at the place [m] (see :func:`place_above`).
+PLACE_LIFT = 0.004
 CARTESIAN = '_cartesian'
 
 
@@ -306,7 +308,7 @@ def run(out, demos=None, n_demos=5, quick=False, experiments=None, data_dir=None
             if real and method_a != method_b:
                 progress.say(f'{name}: skipped (needs the A skills, which the recordings lack)')
                 continue
-            steps = _real_steps(method_b) if real else reference_steps(method_b, method_a)
+            steps = _real_steps(method_b) if real else place_above(study.commander, reference_steps(method_b, method_a))
             entry = {'name': name, 'method_b': method_b, 'method_a': '–' if real else method_a,
                      'options': dataclasses.asdict(options), 'description': description}
             entry.update(study.run_sequence(name, steps, options, check_a=not real))
@@ -370,7 +372,8 @@ def _figures(study, results, bags, real):
     full = next((e for e in results['experiments'] if e['name'] == 'full' and e.get('planned_file')), None)
     jobs = [('skills', lambda: study_media.skill_figures(study.commander, out, bags, progress))]
     if full is not None:
-        steps = _real_steps(full['method_b']) if real else reference_steps(full['method_b'], full['method_a'])
+        steps = (_real_steps(full['method_b']) if real
+                 else place_above(study.commander, reference_steps(full['method_b'], full['method_a'])))
         jobs.append(('plan', lambda: study_media.plan_figures(study.commander, out, full, steps, progress)))
     else:
         meta['figure_notes'].append('No path and junction figures: the full method was not planned.')
@@ -381,6 +384,30 @@ def _figures(study, results, bags, real):
         except Exception as exc:
             meta['figure_notes'].append(f'The {label} figures were not drawn: {exc}')
             progress.say(meta['figure_notes'][-1])
+
+
+def place_above(commander, steps):
+    """The release step ends PLACE_LIFT above where its skill ends (the pick): ``steps``, changed.
+
+    The peg's place in the grasp shifts over the task (2.5 mm further out after A, measured):
+    ending the place where the pick was pushed it into B's floor with the arm, which slid it
+    back up the fingers with a jolt (0.76 rad/s^2 at the shoulder). Let go just above the floor,
+    it drops into B.
+    """
+    from skillblend_sim.cell import joint_path
+
+    out = []
+    for s in steps:
+        if s.gripper == 'open' and not s.goal:
+            res = commander.generate(s.skill, s.method)
+            if not res.success:
+                raise RuntimeError(f'/lfd/generate_skill {s.skill} by {s.method}: {res.message}')
+            q_end = np.array(res.trajectory.points[-1].positions)
+            p, quat = ur5e.flange_pose(q_end[None])
+            goal = joint_path(p + [0.0, 0.0, PLACE_LIFT], quat, q_end)[0]
+            s = dataclasses.replace(s, goal=tuple(float(x) for x in goal))
+        out.append(s)
+    return out
 
 
 def _real_steps(method):
@@ -401,6 +428,7 @@ def _variant(study):
         if s.skill in starts:
             s = dataclasses.replace(s, skill=s.skill + CARTESIAN, start=tuple(starts[s.skill]))
         steps.append(s)
+    steps = place_above(study.commander, steps)
     options = EXPERIMENTS['full'][2]
     entry = {'name': 'object_a_moved', 'object_a_offset': list(OBJECT_A_OFFSET),
              'options': dataclasses.asdict(options),

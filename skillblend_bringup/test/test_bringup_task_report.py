@@ -150,3 +150,25 @@ def test_report_links_every_animation_and_figure_and_says_why_one_is_missing(tmp
     assert 'No animation: the run was not executed' in page
     assert 'The plan figures were not drawn: because' in page
     assert 'rendering 42.5' in page
+
+
+def test_the_place_lets_go_above_where_the_pick_was():
+    import types
+
+    from skillblend_bringup.study import PLACE_LIFT, place_above
+    from skillblend_sim import cell
+
+    q_pick = cell.task_configurations()['at_b']
+
+    class Commander:
+        def generate(self, skill, method):
+            point = types.SimpleNamespace(positions=list(q_pick))
+            return types.SimpleNamespace(success=True, trajectory=types.SimpleNamespace(points=[point]))
+
+    steps = place_above(Commander(), reference_steps('gmr', 'gmr'))
+    changed = [s for s in steps if s.goal]
+    assert [(s.skill, s.gripper) for s in changed] == [('up_b', 'open')]  # the pick keeps its goal
+    p_pick, quat_pick = ur5e.flange_pose(np.array([q_pick]))
+    p, quat = ur5e.flange_pose(np.array([changed[0].goal]))
+    np.testing.assert_allclose(p - p_pick, [[0.0, 0.0, PLACE_LIFT]], atol=1e-9)
+    assert abs(abs(float(np.dot(quat[0], quat_pick[0]))) - 1.0) < 1e-9
