@@ -25,7 +25,7 @@ from skillblend_admittance import admittance
 from skillblend_admittance.admittance import AdmittanceParams
 from skillblend_admittance.ft_filter import FtFilter, FtFilterParams
 from skillblend_driver import conversions
-from skillblend_driver.node_main import publish_while_up, spin_node
+from skillblend_driver.node_main import call_while_up, spin_node
 from skillblend_driver.node_parameters import declare
 from skillblend_driver.parameter_spec import Param
 
@@ -192,8 +192,8 @@ class AdmittanceNode(Node):
 
     def _disable(self):
         if self.enabled:
-            publish_while_up(self, self.twist_pub,
-                             conversions.array_to_twist(np.zeros(6), self.get_clock().now().to_msg()))
+            call_while_up(self, self.twist_pub.publish,
+                          conversions.array_to_twist(np.zeros(6), self.get_clock().now().to_msg()))
         self.enabled = False
 
     def on_wrench(self, msg):

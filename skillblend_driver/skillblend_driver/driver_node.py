@@ -26,7 +26,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from skillblend_driver import conversions, robot_status, ur5e
 from skillblend_driver.control_loop import ControlLoop, LoopOptions
-from skillblend_driver.node_main import publish_while_up, spin_node
+from skillblend_driver.node_main import call_while_up, spin_node
 from skillblend_driver.node_parameters import declare
 from skillblend_driver.parameter_spec import Param
 from skillblend_driver.subscriber_node import SubscriberNode
@@ -228,7 +228,7 @@ class DriverNode(Node):
 
     # -- loop thread callbacks ----------------------------------------------------------------
     def _publish(self, publisher, msg):
-        publish_while_up(self, publisher, msg)
+        call_while_up(self, publisher.publish, msg)
 
     def publish_state(self, state):
         if not self.context.ok():
@@ -350,7 +350,7 @@ class DriverNode(Node):
             result.success, result.message = False, f'trajectory rejected: {exc}'
         if job is None:
             self.get_logger().warn(result.message)
-            self._while_up(goal_handle.abort)
+            call_while_up(self, goal_handle.abort)
             return result
         period = 1.0 / self.p['feedback_rate']
         feedback = ExecuteTrajectory.Feedback()
@@ -359,7 +359,7 @@ class DriverNode(Node):
                 self.loop.cancel(job)
             (feedback.progress, feedback.time_from_start, feedback.tracking_error,
              feedback.speed_scaling) = job.feedback()
-            self._while_up(goal_handle.publish_feedback, feedback)
+            call_while_up(self, goal_handle.publish_feedback, feedback)
         t, q, qd = job.executed()
         result.executed = conversions.arrays_to_joint_trajectory(t, q, qd)
         if job.start_time is not None:
@@ -373,22 +373,14 @@ class DriverNode(Node):
         result.message = job.message
         result.success = job.status == 'succeeded'
         if job.status == 'succeeded':
-            self._while_up(goal_handle.succeed)
+            call_while_up(self, goal_handle.succeed)
         elif job.status == 'canceled' and goal_handle.is_cancel_requested:
-            self._while_up(goal_handle.canceled)
+            call_while_up(self, goal_handle.canceled)
         else:
-            self._while_up(goal_handle.abort)
+            call_while_up(self, goal_handle.abort)
         if self.context.ok():
             self.get_logger().info(f'trajectory {job.status}: {job.message}')
         return result
-
-    def _while_up(self, function, *args):
-        """Call an action-server function; after SIGINT (context gone) its failure is expected."""
-        try:
-            function(*args)
-        except Exception:
-            if self.context.ok():
-                raise
 
     def _start(self, goal):
         msg = goal.trajectory

@@ -41,15 +41,15 @@ def spin_node(node_factory, args=None, threads=1):
     return 0
 
 
-def publish_while_up(node, publisher, msg):
-    """Publish ``msg``; after SIGINT/SIGTERM shut the context down meanwhile, do nothing.
+def call_while_up(node, function, *args):
+    """``function(*args)``; a failure after SIGINT/SIGTERM shut ``node``'s context down is ignored.
 
-    A node's last words on exit (a zero twist, a zero wrench) race the signal handler: the
-    context can go between a check and the publish, which then raises.
+    A node's last words on exit (a zero twist, a zero wrench, an action result) race the signal
+    handler: the context can go between a check and the call, which then raises.
     """
     try:
-        publisher.publish(msg)
+        return function(*args)
     except Exception:  # RCLError, or InvalidHandle once the node is being destroyed
         if node.context.ok():
             raise
-
+        return None

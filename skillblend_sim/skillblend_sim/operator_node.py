@@ -15,7 +15,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
 from skillblend_driver import conversions
-from skillblend_driver.node_main import publish_while_up, spin_node
+from skillblend_driver.node_main import call_while_up, spin_node
 from skillblend_driver.node_parameters import declare
 from skillblend_driver.parameter_spec import Param
 from skillblend_driver.subscriber_node import SubscriberNode
@@ -104,7 +104,8 @@ class OperatorNode(Node):
             return self._pose
 
     def _publish(self, wrench):
-        publish_while_up(self, self.wrench_pub, conversions.array_to_wrench(wrench, self.get_clock().now().to_msg()))
+        call_while_up(self, self.wrench_pub.publish,
+                      conversions.array_to_wrench(wrench, self.get_clock().now().to_msg()))
 
     def on_teach(self, request, response):
         response.success = False
