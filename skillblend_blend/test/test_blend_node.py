@@ -113,23 +113,29 @@ def test_missing_lfd_is_reported(launch_node, ros_node):
     assert not r.success and 'lfd node not reachable' in r.message
 
 
-def test_execute_on_the_sim_driver_with_a_gripper_event(tmp_path, launch_node, ros_node):
-    from sensor_msgs.msg import JointState
-
-    from skillblend_msgs.msg import SkillStep
+def start_sim_cell_with_skills(tmp_path, launch_node, ros_node, method):
+    """Sim driver, lfd and blend nodes; reach and back learned by ``method``: the sequence client."""
     from skillblend_msgs.srv import LearnSkill, SequenceSkills
     data = tmp_path / 'data'
     write_demos(data)
     launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': False})
     launch_node('skillblend_lfd', 'lfd', {'skill_dir': str(tmp_path / 'skills'), 'data_dir': str(data)})
     launch_node('skillblend_blend', 'blend')
+    learn = ros_node.create_client(LearnSkill, '/lfd/learn_skill')
+    for skill in ('reach', 'back'):
+        r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method=method, demos=[skill]), 120)
+        assert r.success, r.message
+    return ros_node.create_client(SequenceSkills, '/blend/sequence_skills')
+
+
+def test_execute_on_the_sim_driver_with_a_gripper_event(tmp_path, launch_node, ros_node):
+    from sensor_msgs.msg import JointState
+
+    from skillblend_msgs.msg import SkillStep
+    from skillblend_msgs.srv import SequenceSkills
     latest = {}
     ros_node.create_subscription(JointState, '/joint_states', lambda m: latest.__setitem__('q', m), 10)
-    learn = ros_node.create_client(LearnSkill, '/lfd/learn_skill')
-    seq = ros_node.create_client(SequenceSkills, '/blend/sequence_skills')
-    for skill in ('reach', 'back'):
-        r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method='gmr', demos=[skill]), 120)
-        assert r.success, r.message
+    seq = start_sim_cell_with_skills(tmp_path, launch_node, ros_node, 'gmr')
     from ros_testing import wait_for
     assert wait_for(lambda: 'q' in latest, ros_node, 30.0)
     start = np.array(latest['q'].position)
@@ -192,17 +198,8 @@ def test_a_gripper_event_with_a_dwell_is_timed_inside_one_execution(tmp_path, la
     import re
 
     from skillblend_msgs.msg import SkillStep
-    from skillblend_msgs.srv import GenerateSkill, LearnSkill, SequenceSkills
-    data = tmp_path / 'data'
-    write_demos(data)
-    launch_node('skillblend_driver', 'driver', {'backend': 'sim', 'sim.real_time': False})
-    launch_node('skillblend_lfd', 'lfd', {'skill_dir': str(tmp_path / 'skills'), 'data_dir': str(data)})
-    launch_node('skillblend_blend', 'blend')
-    learn = ros_node.create_client(LearnSkill, '/lfd/learn_skill')
-    seq = ros_node.create_client(SequenceSkills, '/blend/sequence_skills')
-    for skill in ('reach', 'back'):
-        r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method='dmp', demos=[skill]), 120)
-        assert r.success, r.message
+    from skillblend_msgs.srv import GenerateSkill, SequenceSkills
+    seq = start_sim_cell_with_skills(tmp_path, launch_node, ros_node, 'dmp')
     steps = [SkillStep(skill='reach', method='dmp', gripper='close', dwell=0.5), SkillStep(skill='back', method='dmp')]
     req = SequenceSkills.Request(steps=steps, start_configuration=ur5e.HOME.tolist(),
                                  end_configuration=ur5e.HOME.tolist(), options=FULL_OPTIONS, execute=True)
