@@ -11,6 +11,10 @@ Two reasons to keep subscriptions off a node's main executor:
   subscription while a MultiThreadedExecutor waits in another thread kills that executor's spin
   (Jazzy rclpy: ``InvalidHandle`` from the subscription's QoS event handler in ``add_to_wait_set``).
   A helper is destroyed only after its own executor has stopped, so nothing races.
+
+The thread spins in short slices and checks a stop flag rather than being stopped by
+``Executor.shutdown``: Jazzy's shutdown destroys the executor's guard condition without waiting
+for a ``spin_once`` in progress, whose task then triggers it (``InvalidHandle``).
 """
 import threading
 
@@ -26,6 +30,9 @@ class SubscriberNode:
     the global arguments so that a ``__node:=`` remap renames only the parent.
     """
 
+    #: Longest wait of one spin slice [s]: the bound on how long ``shutdown`` waits for the thread.
+    SLICE = 0.1
+
     def __init__(self, parent, subscriptions, suffix):
         """``subscriptions``: iterable of (message type, topic, callback, QoS depth)."""
         name = f'_{parent.get_name()}_{suffix}'
@@ -34,6 +41,7 @@ class SubscriberNode:
         for msg_type, topic, callback, depth in subscriptions:
             self.node.create_subscription(msg_type, parent.resolve_topic_name(topic), callback, depth)
         self._context = parent.context
+        self._stop = threading.Event()
         self.executor = SingleThreadedExecutor(context=parent.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
@@ -41,7 +49,8 @@ class SubscriberNode:
 
     def _spin(self):
         try:
-            self.executor.spin()
+            while not self._stop.is_set() and self._context.ok():
+                self.executor.spin_once(timeout_sec=self.SLICE)
         except ExternalShutdownException:
             pass
         except RCLError:
@@ -53,8 +62,10 @@ class SubscriberNode:
         """Stop the thread, then destroy the helper node. Safe to call twice."""
         if self.node is None:
             return
-        self.executor.shutdown(timeout_sec=1.0)
-        self._thread.join(timeout=2.0)
+        self._stop.set()
+        self.executor.wake()
+        self._thread.join()
+        self.executor.shutdown()
         self.node.destroy_node()
         self.node = None
 

@@ -51,8 +51,11 @@ def spun_parent():
     rclpy.try_shutdown(context=context)
 
 
-def test_helpers_come_and_go_without_killing_the_parents_executor(spun_parent):
+def test_helpers_come_and_go_without_killing_the_parents_executor(spun_parent, monkeypatch):
     parent, errors = spun_parent
+    # An exception in a helper's own thread (CI once: InvalidHandle from a guard condition that
+    # Executor.shutdown had destroyed under the running spin_once) counts as a failure too.
+    monkeypatch.setattr(threading, 'excepthook', lambda args: errors.append(args.exc_value))
     received = []
     for i in range(CYCLES):
         counter = []
@@ -63,7 +66,7 @@ def test_helpers_come_and_go_without_killing_the_parents_executor(spun_parent):
                 time.sleep(0.002)
         assert helper.node is None
         received.append(len(counter))
-        assert not errors, f'the parent executor died in cycle {i}: {errors[0]!r}'
+        assert not errors, f'an executor died in cycle {i}: {errors[0]!r}'
     # Every helper received the stream while it lived.
     assert min(received) >= 3
     helper.shutdown()  # a second shutdown is harmless
