@@ -136,16 +136,24 @@ def stop_leftovers(proc, pids):
     proc.wait()
 
 
+def exited(pid):
+    """The process has ended: reaped, or a zombie its parent has not waited for yet."""
+    try:
+        return pathlib.Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] in ('Z', 'X')
+    except (OSError, IndexError):
+        return True
+
+
 def gone_within(pids, timeout):
-    """Wait until no process of ``pids`` exists (reaped by `skillblend up` or gone); return those left."""
+    """Wait until every process of ``pids`` has ended; return {name: pid} of those still running.
+
+    A zombie counts as ended: `skillblend up` waits for its nodes one after the other, so one slow
+    node would otherwise make every node waited for after it look alive too.
+    """
     deadline = time.monotonic() + timeout
     left = dict(pids)
     while left and time.monotonic() < deadline:
-        for name, pid in list(left.items()):
-            try:
-                os.kill(pid, 0)
-            except ProcessLookupError:
-                del left[name]
+        left = {name: pid for name, pid in left.items() if not exited(pid)}
         time.sleep(0.05)
     return left
 

@@ -1,30 +1,51 @@
-"""The Jazzy ``main`` every skillblend node uses: spin, exit 0 on SIGINT without a traceback."""
+"""The Jazzy ``main`` every skillblend node uses: spin, exit 0 on SIGINT/SIGTERM without a traceback.
+
+The stop signals are handled here, not by rclpy's own handlers: with those, about one stop in
+twenty on a loaded 2-core machine left a node waiting in ``rcl_wait`` for good (the signal had
+arrived; the executor was never woken), and ``skillblend up`` killed it after 10 s. A Python
+handler runs in the main thread whenever it is between bytecodes, and the executor is spun in
+slices of at most SPIN_SLICE, so a stop is seen within one slice whatever the executor does.
+"""
+import signal
+
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+#: Longest wait of one executor slice [s]: the bound on how late a stop signal is seen.
+SPIN_SLICE = 0.1
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def spin_node(node_factory, args=None, threads=1):
-    """Create the node with ``node_factory()``, spin it, clean up.
+    """Create the node with ``node_factory()``, spin it until SIGINT or SIGTERM, clean up.
 
     ``threads`` > 1 spins a MultiThreadedExecutor (nodes whose service callbacks wait on
     other services need it, with reentrant callback groups).
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stopped = []
+
+    def on_signal(signum, frame):
+        # As rclpy's handler does: the context goes down, so waits on it end and the node's last
+        # calls (call_while_up) know it is stopping.
+        stopped.append(signum)
+        rclpy.try_shutdown()
+
+    previous = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
     node = None
     try:
         node = node_factory()
-        if threads > 1:
-            executor = MultiThreadedExecutor(num_threads=threads)
-            executor.add_node(node)
-            executor.spin()
-        else:
-            rclpy.spin(node)
+        executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stopped and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_SLICE)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:
-        # SIGINT/SIGTERM's handler shut the context down while a MultiThreadedExecutor was
-        # building its wait set ("the given context is not valid"): a stop, not a failure.
+        # The signal shut the context down while the executor was building its wait set
+        # ("the given context is not valid"): a stop, not a failure.
         if rclpy.ok():
             raise
     finally:
@@ -36,8 +57,10 @@ def spin_node(node_factory, args=None, threads=1):
         try:
             rclpy.try_shutdown()
         except RCLError:
-            # SIGINT's handler shut the context down between try_shutdown's check and its call.
+            # the signal handler shut the context down between try_shutdown's check and its call
             pass
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return 0
 
 
