@@ -4,19 +4,21 @@
    objective on the same boundary states: the large transfers of the object-B task (home ->
    Up_B, Down_B -> Up_B, Down_B -> home), duration and wall time; Ruckig's jerk stays inside
    its limit, the QP's does not (it has no jerk constraint), both counted.
-2. Retiming along a path (skillblend_blend.retime: toppra, jerk smoothing, post-check) against
-   toppra alone on the same path and limits (each skill's own peak |q̈| and jerk, as the
-   sequencer retimes it): duration ratio and limit violations counted
-   (targets: 0 for ours, against v, a and a jerk bound of the limit or the skill's own at taught
-   timing, whichever is higher; toppra alone is jerk-unbounded and is counted for v, a only).
+2. Retiming along a path (skillblend_blend.retime: jerk-constrained path speed by sequential
+   LPs, post-check) against toppra alone (TOPP-RA, jerk unbounded) on the same path and limits
+   (each skill's own peak |q̈| and its 50 Hz peak jerk capped at RETIME_JERK, as the sequencer
+   retimes it): duration ratio and limit violations counted (targets: 0 for ours, against v, a
+   and a jerk bound of the limit or the skill's own at taught timing, whichever is higher;
+   toppra alone is counted for v, a only). A jerk limit costs time: ours is the longer one.
 3. The object-B sequence home -> Up_B (dwell 1, close) -> Down_B -> Up_B (dwell 1, open) ->
    Down_B -> home, skills learned from the real recordings through the lfd core (trim_idle),
    DMP-only, GMR-only and mixed, side by side with plain concatenation (jerk-limited
    rest-to-rest moves under the same v, a, j), at default options, 50 Hz finite differences.
    Targets: peak |q̈| <= 1.8 rad/s^2, RMS ||jerk|| <= 3.2 rad/s^3, duration <= plain; with
-   retime_skills >= 25 % shorter than taught timing (printed; measured 0.85-0.87 of the whole
-   sequence, whose transfers and dwells are not retimed). Each skill's own figures are printed too
-   (the skills' smoothness is the learning's).
+   retime_skills each skill >= 25 % shorter than its taught timing (section 2, ret/taught) at
+   the same smoothness targets, the whole plan printed against 0.75 (its transfers and dwells
+   keep their time: measured 0.75-0.76). Each skill's own figures are printed too (the skills'
+   smoothness is the learning's).
 4. Service latency of the same sequence through real lfd and blend node processes (one run
    of each node, servers waited for before the first call). Target: median <= 0.5 s.
 Usage: tools/env.sh python bench/bench_blend.py
@@ -47,6 +49,8 @@ DT = 0.002
 TASK = [('Up_B', 1.0, 'close'), ('Down_B', 0.0, ''), ('Up_B', 1.0, 'open'), ('Down_B', 0.0, '')]
 PLANS = {'dmp': ('dmp',) * 4, 'gmr': ('gmr',) * 4, 'mixed': ('dmp', 'gmr', 'gmr', 'dmp')}
 TARGET_PEAK, TARGET_RMS_JERK, TARGET_RETIME = 1.8, 3.2, 0.75
+#: toppra's grid [s of taught time]: 50 points per taught second
+TOPPRA_GRID_DT = 0.02
 
 
 def best_of(fn, n=3):
@@ -140,7 +144,7 @@ def bench_retime(skills):
     import toppra.algorithm
     import toppra.constraint
 
-    print('\n--- 2. Retiming along the same path: retime (toppra + jerk smoothing) vs toppra alone')
+    print('\n--- 2. Retiming along the same path: retime (jerk-limited LP) vs toppra alone (jerk unbounded)')
     toppra.setup_logging('WARNING')
     limits = Limits.ur5e()
     s = np.linspace(0, 1, 4001)[:, None]
@@ -158,7 +162,7 @@ def bench_retime(skills):
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
         keep = np.concatenate([[True], np.diff(arc) > 1e-9])
         spline = toppra.SplineInterpolator(arc[keep], q[keep])
-        grid = np.linspace(0, arc[keep][-1], max(int(np.ceil(taught / retime.GRID_DT)), 3) + 1)
+        grid = np.linspace(0, arc[keep][-1], max(int(np.ceil(taught / TOPPRA_GRID_DT)), 3) + 1)
         inst = toppra.algorithm.TOPPRA(
             [toppra.constraint.JointVelocityConstraint(np.stack([-limits.velocity, limits.velocity], 1)),
              toppra.constraint.JointAccelerationConstraint(np.stack([-limits.acceleration, limits.acceleration], 1))],
@@ -173,8 +177,9 @@ def bench_retime(skills):
             # (toppra alone is measured against the same v, a)
             own = np.abs(np.diff(q, n=3, axis=0)).max(axis=0) / DT ** 3
             contract = dataclasses.replace(limits, jerk=np.maximum(limits.jerk, own))
+            target = '' if label.startswith('curved') else f'  ({"ok" if tr / taught <= TARGET_RETIME else "MISSED"})'
             print(f'{label:26s} {taught:7.3f} {tr:7.3f} {traj.duration:7.3f} {tr / traj.duration:10.3f} '
-                  f'{tr / taught:10.3f} {violations(qr, DT, contract):8d} {vt:17d}')
+                  f'{tr / taught:10.3f} {violations(qr, DT, contract):8d} {vt:17d}{target}')
         except retime.RetimeError as exc:
             print(f'{label:26s} {taught:7.3f} {"-":>7s} {traj.duration:7.3f}  not retimed: {exc}; toppra '
                   f'violations {vt}')
@@ -209,8 +214,7 @@ def bench_sequence(skills):
                                 f'jerk {"ok" if m.rms_jerk <= TARGET_RMS_JERK else "MISSED"}',
                                 f'T {"ok" if m.duration <= p.duration else "MISSED"}'])
             if label == 'retimed':
-                met = m.duration <= TARGET_RETIME * b.duration
-                ok += f', vs taught {m.duration / b.duration:.3f} ({"ok" if met else "MISSED"})'
+                ok += f', whole plan vs taught {m.duration / b.duration:.3f} (the 0.75 target is per skill: section 2)'
             core = wall if label == 'blended' else 0.0
             print(f'{plan:6s} {label:9s} {m.duration:7.2f} {m.peak_acceleration.max():9.2f} {m.rms_jerk:8.2f} '
                   f'{m.max_velocity_jump:7.3f} {m.duration / p.duration:7.3f} {core:6.3f}  {ok}')

@@ -9,10 +9,11 @@ trajectory at 50 Hz (the node's metrics, checked here against the returned point
   limit, whichever is higher);
 - no longer than the plain concatenation (jerk-limited rest-to-rest moves under the same limits);
 - every streamed sample inside the UR5e limits;
-- with retime_skills (each skill under its own peak |q̈| and jerk): the same targets, no higher
-  peak |q̈| than at taught timing, and at most RETIME_RATIO of its duration (measured
-  0.85-0.87; the issue's 0.75 is not reached: the transfers and dwells, 12 s of the 29 s, are
-  not skills and keep their time; bench/bench_blend.py prints it against 0.75).
+- with retime_skills (each skill under its own peak |q̈| and its 50 Hz peak jerk capped at
+  RETIME_JERK): the same smoothness targets, no higher peak |q̈| than at taught timing; every
+  retimed skill at most RETIME_RATIO (the issue's 0.75) of its taught duration, on its path
+  (1e-3 rad); the whole plan, whose transfers and dwells keep their time, at most
+  RETIME_PLAN_RATIO of the taught timing's (measured 0.75-0.79).
 """
 import subprocess
 
@@ -20,6 +21,8 @@ import numpy as np
 import pytest
 from ros_testing import ROOT, call_service, streamed_trajectory
 
+from skillblend_blend.retime import retime
+from skillblend_blend.sequencer import SequenceOptions, retime_limits
 from skillblend_blend.time_parameterization import Limits
 from skillblend_driver import ur5e
 from skillblend_driver.conversions import joint_trajectory_to_arrays
@@ -36,7 +39,7 @@ PLANS = {
     'gmr': ['gmr', 'gmr', 'gmr', 'gmr'],
     'mixed': ['dmp', 'gmr', 'gmr', 'dmp'],
 }
-PEAK_ACCELERATION, RMS_JERK, RETIME_RATIO = 1.8, 3.2, 0.9
+PEAK_ACCELERATION, RMS_JERK, RETIME_RATIO, RETIME_PLAN_RATIO = 1.8, 3.2, 0.75, 0.8
 
 
 def peak_jerk_50hz(q):
@@ -56,24 +59,34 @@ def test_object_b_sequence(shared_demos, tmp_path, launch_node, ros_node):
     learn = ros_node.create_client(LearnSkill, '/lfd/learn_skill')
     gen = ros_node.create_client(GenerateSkill, '/lfd/generate_skill')
     seq = ros_node.create_client(SequenceSkills, '/blend/sequence_skills')
-    own_jerk = {}
+    own_jerk, taught = {}, {}
     for skill in ('Up_B', 'Down_B'):
         for method in ('dmp', 'gmr'):
             r = call_service(ros_node, learn, LearnSkill.Request(skill=skill, method=method, demos=[skill],
                                                                  trim_idle=True), 180)
             assert r.success, r.message
             g = call_service(ros_node, gen, GenerateSkill.Request(skill=skill, method=method, dt=DT), 60)
-            own_jerk[skill, method] = peak_jerk_50hz(joint_trajectory_to_arrays(g.trajectory)[1])
+            q = joint_trajectory_to_arrays(g.trajectory)[1]
+            own_jerk[skill, method] = peak_jerk_50hz(q)
+            taught[skill, method] = q
     limits = Limits.ur5e()
     failures = []
+    # each skill as the sequencer retimes it: at most RETIME_RATIO of its taught duration
+    for (skill, method), q in taught.items():
+        fast, _ = retime(q, DT, retime_limits(q, DT, limits, SequenceOptions()))
+        ratio = (len(fast) - 1) / (len(q) - 1)
+        print(f'{skill} {method}: retimed {ratio:.3f} x its taught {(len(q) - 1) * DT:.2f} s')
+        if ratio > RETIME_RATIO:
+            failures.append(f'{skill} {method}: retimed {ratio:.3f} x its taught duration (> {RETIME_RATIO})')
+        assert max(np.min(np.abs(q - x).max(axis=1)) for x in fast[::25]) <= 1e-3  # on its path
     print(f'\n{"plan":6s} {"":8s} {"duration":>9s} {"peak|qdd|":>10s} {"rms jerk":>9s} {"max dv":>8s}')
     for plan, methods in PLANS.items():
         steps = [SkillStep(skill=s, method=m, dwell=d, gripper=g) for (s, d, g), m in zip(TASK, methods)]
         results = {}
-        for label, retime in (('blended', False), ('retimed', True)):
+        for label, fast_skills in (('blended', False), ('retimed', True)):
             req = SequenceSkills.Request(steps=steps, start_configuration=ur5e.HOME.tolist(),
                                          end_configuration=ur5e.HOME.tolist(),
-                                         options=BlendOptions(retime_skills=retime, **FULL_OPTIONS))
+                                         options=BlendOptions(retime_skills=fast_skills, **FULL_OPTIONS))
             res = call_service(ros_node, seq, req, 180)
             if not res.success:
                 failures.append(f'{plan} {label}: {res.message}')
@@ -114,8 +127,8 @@ def test_object_b_sequence(shared_demos, tmp_path, launch_node, ros_node):
         if 'retimed' in results:
             ratio = results['retimed'].metrics.duration / results['blended'].metrics.duration
             print(f'{plan:6s} retimed / taught timing {ratio:.3f}')
-            if ratio > RETIME_RATIO:
-                failures.append(f'{plan}: retimed {ratio:.3f} x the taught timing (> {RETIME_RATIO})')
+            if ratio > RETIME_PLAN_RATIO:
+                failures.append(f'{plan}: retimed {ratio:.3f} x the taught timing (> {RETIME_PLAN_RATIO})')
             peaks = [max(results[k].metrics.peak_acceleration) for k in ('retimed', 'blended')]
             if peaks[0] > peaks[1] * 1.01:
                 failures.append(f'{plan}: retimed peak |qdd| {peaks[0]:.2f} above taught timing {peaks[1]:.2f}')

@@ -19,7 +19,7 @@ from scipy.interpolate import CubicSpline
 
 from skillblend_blend import jerk_limited, joins, retime
 from skillblend_blend.joins import DEFAULT_PATH_TOLERANCE, Junction, SequenceError
-from skillblend_blend.time_parameterization import Limits
+from skillblend_blend.time_parameterization import RETIME_JERK, Limits
 
 __all__ = ['SkillTrajectory', 'SequenceOptions', 'SequenceResult', 'GripperEvent', 'Junction', 'SequenceError',
            'sequence']
@@ -254,11 +254,12 @@ def retime_limits(q, dt, limits, opts):
     limits : Limits
         The planning limits of ``opts`` (velocity and positions kept).
     opts : SequenceOptions
-        A scale that is 0 (default) does not cap the skill's own peaks.
+        A scale that is 0 (default) does not cap the skill's own peak acceleration; its jerk
+        is then capped at ``time_parameterization.RETIME_JERK``.
     """
     ceiling = Limits.ceiling()
     a_cap = limits.acceleration if opts.acceleration_scale > 0 else None
-    j_cap = limits.jerk if opts.jerk_scale > 0 else None
+    j_cap = limits.jerk if opts.jerk_scale > 0 else np.full(6, RETIME_JERK)
     return retime.skill_limits(q, dt, dataclasses.replace(limits, acceleration=ceiling.acceleration,
                                                           jerk=ceiling.jerk), a_cap, j_cap)
 

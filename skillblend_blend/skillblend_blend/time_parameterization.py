@@ -10,7 +10,7 @@
   speed (jerk unbounded): the fallback transfer of the study's LSPB method.
 
 Jerk-limited moves are in :mod:`skillblend_blend.jerk_limited` (Ruckig) and retiming of a skill
-along its path in :mod:`skillblend_blend.retime` (toppra).
+along its path in :mod:`skillblend_blend.retime` (jerk-limited, time-optimal, by linear programs).
 """
 import dataclasses
 
@@ -29,6 +29,13 @@ UR_MOVEJ_ACCELERATION = 1.4     # [rad/s^2]
 #: 3.44 at 4.2, each exactly as long as its plain concatenation (the skills start and end at
 #: rest, so every join is a rest-to-rest move): a higher jerk buys no time on this task.
 DEFAULT_JERK = 1.4
+#: Jerk ceiling of retimed skills (``retime_skills``, no jerk_scale set) [rad/s^3]. A retimed
+#: skill runs at its jerk bound much of the time (what makes it time-optimal), so this bound
+#: sets the plan's RMS jerk. Under the skills' own 50 Hz peaks (4-6 rad/s^3) the real object-B
+#: plans reached RMS ||jerk|| 3.1-4.1 rad/s^3 (target 3.2); at this ceiling 2.7-3.1, with every
+#: retimed skill 0.52-0.73 x its taught duration (test/test_blend_real_demos.py, 2.5 x
+#: DEFAULT_JERK: up to 0.75 x; 3 x: RMS up to 3.2).
+RETIME_JERK = 2.75 * DEFAULT_JERK
 
 #: Default planning scales (BlendOptions 0 = these): fractions of the UR5e ceilings in
 #: ``skillblend_driver.ur5e`` that give exactly the movej defaults above and DEFAULT_JERK.

@@ -65,7 +65,8 @@ def test_retimed_path_is_the_same_path_inside_every_limit():
     lower = max(min_time_1d(taught[-1, j] - taught[0, j], 0, 0, limits.velocity[j], limits.acceleration[j])
                 for j in range(6))
     assert lower <= (len(q) - 1) * DT < 8.0
-    assert np.allclose(np.abs(np.diff(q[-3:], axis=0)).max(), 0.0, atol=limits.jerk.max() * DT ** 3)
+    # taught rest to rest, retimed rest to rest: q' = 0 at both ends, so q' sqrt(b) is too
+    assert np.abs(np.diff(q[:2], axis=0)).max() / DT < 1e-4 and np.abs(np.diff(q[-2:], axis=0)).max() / DT < 1e-4
 
 
 def test_defaults_are_ur_movej_and_one_source():
@@ -99,3 +100,22 @@ def test_jerk_limited_move_between_moving_states_meets_both_states_exactly():
 def test_impossible_scales_rejected(value):
     with pytest.raises(ValueError, match='scale'):
         Limits.ur5e(value, 0.5)
+
+
+def test_retiming_a_straight_line_is_near_the_jerk_limited_time_optimum():
+    # Along a straight line the fastest replay under (v, a, j) is the time-optimal rest-to-rest
+    # jerk-limited move, Ruckig's answer. TOPP-RA plus a moving average of the path speed (the
+    # retiming before) took 1.61 x that; the jerk-constrained path speed takes 1.05 x.
+    from skillblend_blend import jerk_limited
+
+    limits = Limits.ur5e(0, 0, 0.06)
+    x = np.linspace(0, 1, int(8.0 / DT) + 1)[:, None]
+    goal = ur5e.HOME + np.array([1.0, -0.5, 0.8, 0.0, 0.0, 0.3])
+    taught = ur5e.HOME + x ** 3 * (10 - 15 * x + 6 * x ** 2) * (goal - ur5e.HOME)  # 8 s, minimum jerk
+    q, _ = retime(taught, DT, limits)
+    zero = np.zeros(6)
+    optimum = jerk_limited.move(ur5e.HOME, zero, zero, goal, zero, zero, limits, DT).duration
+    assert optimum - DT <= (len(q) - 1) * DT <= 1.07 * optimum
+    _, qdd, qddd = derivatives(np.arange(len(q)) * DT, q)
+    assert np.all(np.abs(qdd) <= limits.acceleration * (1 + 1e-6))
+    assert np.all(np.abs(qddd) <= limits.jerk * (1 + 1e-6))
