@@ -159,6 +159,11 @@ def test_enable_needs_the_driver_twist_gate_and_survives_a_sensor_zeroing(launch
     drv.open_gate()
     drv.refuse = 'protective stop: clear it on the pendant'
     res = drv.enable(enable)
+    if 'did not answer' in res.message and not drv.gate_calls:
+        # Discovery, not the node: its client still saw the mute server that just went and sent
+        # the request before the new one was matched (seen once in a loaded `make test`). The
+        # request never reached a server, so asking again tests the same thing.
+        res = drv.enable(enable)
     assert not res.success
     assert 'the driver refused (/driver/enable_twist): protective stop: clear it on the pendant' in res.message
     drv.run(BIAS + [10.0, 0, 0, 0, 0, 0], 0.3)
