@@ -83,6 +83,26 @@ def boundary_state(q, dt, at):
     return x[0].copy(), vel, acc
 
 
+def boundary_limits(limits, state0, state1):
+    """``limits`` raised per joint to cover two boundary states (q, q̇, q̈) of a move.
+
+    A move between states outside the limits must still exist: a boundary accelerating toward
+    a velocity beyond the limit gets there whatever the move, so |v| + a^2 / (2 j) is covered,
+    and |a| and the end positions. Margins: Ruckig's own input check is strict, and a boundary
+    exactly on a raised limit must still be inside it.
+
+    Returns
+    -------
+    time_parameterization.Limits
+    """
+    (q0, v0, a0), (q1, v1, a1) = ([np.asarray(x, dtype=float) for x in s] for s in (state0, state1))
+    reach = np.maximum(np.abs(v0) + a0 ** 2 / (2 * limits.jerk), np.abs(v1) + a1 ** 2 / (2 * limits.jerk))
+    return dataclasses.replace(
+        limits, velocity=np.maximum(limits.velocity, reach * (1 + 1e-6) + 1e-9),
+        acceleration=np.maximum(limits.acceleration, np.maximum(np.abs(a0), np.abs(a1)) * (1 + 1e-9) + 1e-12),
+        lower=np.minimum(limits.lower, np.minimum(q0, q1)), upper=np.maximum(limits.upper, np.maximum(q0, q1)))
+
+
 def plan(q0, v0, a0, q1, v1, a1, limits, dt, min_duration=0.0):
     """The time-optimal jerk-limited move from (q0, v0, a0) to (q1, v1, a1), not yet sampled.
 
@@ -119,17 +139,9 @@ def plan(q0, v0, a0, q1, v1, a1, limits, dt, min_duration=0.0):
     inp = InputParameter(dof)
     inp.current_position, inp.current_velocity, inp.current_acceleration = q0, v0, a0
     inp.target_position, inp.target_velocity, inp.target_acceleration = q1, v1, a1
-    # Margins: Ruckig's own input check is strict, and a boundary exactly on a raised limit
-    # must still be inside it.
-    # a boundary accelerating toward a velocity beyond the limit gets there whatever the move:
-    # |v| + a^2 / (2 j) is covered too
-    reach = np.maximum(np.abs(v0) + a0 ** 2 / (2 * limits.jerk), np.abs(v1) + a1 ** 2 / (2 * limits.jerk))
-    inp.max_velocity = np.maximum(limits.velocity, reach * (1 + 1e-6) + 1e-9)
-    inp.max_acceleration = np.maximum(limits.acceleration,
-                                      np.maximum(np.abs(a0), np.abs(a1)) * (1 + 1e-9) + 1e-12)
-    inp.max_jerk = limits.jerk
-    inp.min_position = np.minimum(limits.lower, np.minimum(q0, q1))
-    inp.max_position = np.maximum(limits.upper, np.maximum(q0, q1))
+    raised = boundary_limits(limits, (q0, v0, a0), (q1, v1, a1))
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = raised.velocity, raised.acceleration, raised.jerk
+    inp.min_position, inp.max_position = raised.lower, raised.upper
     inp.duration_discretization = DurationDiscretization.Discrete
     if min_duration > 0.0:
         inp.minimum_duration = float(min_duration)
