@@ -4,6 +4,9 @@
    objective on the same boundary states: the large transfers of the object-B task (home ->
    Up_B, Down_B -> Up_B, Down_B -> home), duration and wall time; Ruckig's jerk stays inside
    its limit, the QP's does not (it has no jerk constraint), both counted.
+1b. The QP join inside the GMR tube (join='qp_tube') against Ruckig over the same windows of
+   the real GMR junction Down_B -> Up_B: duration ratio, wall time, limit violations and
+   replaced samples outside the tube counted (targets: 0 violations, 0 outside for the QP).
 2. Retiming along a path (skillblend_blend.retime: jerk-constrained path speed by sequential
    LPs, post-check) against toppra alone (TOPP-RA, jerk unbounded) on the same path and limits
    (each skill's own peak |q̈| and its 50 Hz peak jerk capped at RETIME_JERK, as the sequencer
@@ -132,11 +135,42 @@ def bench_transfers(skills):
           'checked against the limits raised to its boundary states, as jerk_limited.plan does)')
 
 
+def bench_tube(skills):
+    print('\n--- 1b. The QP join inside the GMR tube vs Ruckig over the same windows (Down_B gmr -> Up_B gmr)')
+    from scipy.stats import chi2
+
+    from skillblend_blend import qp_tube
+    limits = Limits.ur5e()
+    a, b = skills['Down_B', 'gmr'], skills['Up_B', 'gmr']
+    r2 = chi2.ppf(0.95, 6)
+    print(f'{"window":>6s} {"T ruckig":>8s} {"T tube":>7s} {"tube/ruck":>9s} {"ms ruck":>8s} {"ms tube":>8s} '
+          f'{"viol ruck":>9s} {"viol tube":>9s} {"out of tube: ruck":>17s} {"tube":>5s}')
+    for w in (0, 50, 150):
+        sa = jerk_limited.boundary_state(a.q[:len(a.q) - w], DT, 'end')
+        sb = jerk_limited.boundary_state(b.q[w:], DT, 'start')
+        wa, wb = a.q[len(a.q) - w - 1:], b.q[:w + 1]
+        ca, cb = a.covariance[len(a.q) - w - 1:], b.covariance[:w + 1]
+        wr, mv = best_of(lambda sa=sa, sb=sb: jerk_limited.move(*sa, *sb, limits, DT))
+        wt, tj = best_of(lambda sa=sa, sb=sb, wa=wa, wb=wb, ca=ca, cb=cb: qp_tube.solve(
+            sa, sb, wa, wb, limits, DT, ca, cb, first_duration=None), 1)
+        lim = move_limits(limits, sa, sb)
+
+        def outside(q, w=w, wa=wa, wb=wb, ca=ca, cb=cb):
+            n = 0
+            for part, mu, cov in ((q[:len(wa)], wa, ca), (q[len(q) - len(wb):], wb, cb)):
+                d = part - mu
+                n += int((np.einsum('ki,kij,kj->k', d, np.linalg.inv(cov), d) > r2 * (1 + 1e-6)).sum())
+            return n if w else 0
+        print(f'{w:6d} {mv.duration:8.3f} {tj.duration:7.3f} {tj.duration / mv.duration:9.3f} {wr * 1e3:8.2f} '
+              f'{wt * 1e3:8.0f} {violations(mv.q, DT, lim):9d} {violations(tj.q, DT, lim):9d} '
+              f'{outside(mv.q):17d} {outside(tj.q):5d}')
+    print('(window: replaced samples each side; out of tube: replaced samples outside the chi2_6(0.95) ellipsoid '
+          'of their GMR sample; Ruckig is time-optimal without a path constraint)')
+
+
 def move_limits(limits, a, b):
     """The limits a move from state ``a`` to ``b`` is planned under (jerk_limited.plan's raise)."""
-    reach = np.maximum(np.abs(a[1]) + a[2] ** 2 / (2 * limits.jerk), np.abs(b[1]) + b[2] ** 2 / (2 * limits.jerk))
-    return dataclasses.replace(limits, velocity=np.maximum(limits.velocity, reach * (1 + 1e-6) + 1e-9),
-                               acceleration=np.maximum(limits.acceleration, np.maximum(np.abs(a[2]), np.abs(b[2]))))
+    return jerk_limited.boundary_limits(limits, a, b)
 
 
 def bench_retime(skills):
@@ -306,6 +340,7 @@ if __name__ == '__main__':
     learned = learn_skills()
     print(f'learned Up_B and Down_B by DMP and GMR through the lfd core in {time.perf_counter() - t0:.1f} s')
     bench_transfers(learned)
+    bench_tube(learned)
     bench_retime(learned)
     bench_sequence(learned)
     bench_service()

@@ -60,8 +60,8 @@ PARAMETERS = (
     Param('defaults.acceleration_scale', DEFAULT_ACCELERATION_SCALE,
           'fraction of the UR5e joint acceleration limits [1]', (1e-3, 1.0)),
     Param('defaults.jerk_scale', DEFAULT_JERK_SCALE, 'fraction of the UR5e joint jerk limits [1]', (1e-4, 1.0)),
-    Param('join', _OPTIONS.join, "junction method: 'jerk_limited' (C2, Ruckig) or 'lspb' (the reference "
-          "study's LSPB + QP, C1)", choices=JOINS),
+    Param('join', _OPTIONS.join, "junction method: 'jerk_limited' (C2, Ruckig), 'qp_tube' (C2, minimum-jerk "
+          "QP inside the GMR tube) or 'lspb' (the reference study's LSPB + QP, C1)", choices=JOINS),
     Param('path_tolerance', DEFAULT_PATH_TOLERANCE, 'how far a join may leave the skill samples it replaces [rad]',
           (0.0, 1.0)),
     Param('lspb.max_gap', _OPTIONS.lspb_max_gap,

@@ -17,6 +17,12 @@ Two methods, chosen by ``SequenceOptions.join``:
     rest-to-rest move over the same gap. Position, velocity and acceleration are continuous at
     every seam (rest ends, dwells and gripper events included).
 
+``'qp_tube'``: as ``'jerk_limited'``, then the move over the chosen windows is replaced by the
+    minimum-jerk QP of :mod:`skillblend_blend.qp_tube` between the same boundary states, whose
+    replaced part stays inside the GMR tube of the samples it replaces (``gmr_confidence``; a
+    side without Σ: ``path_tolerance``). Where no such QP is found the Ruckig move is kept (said
+    in the junction's detail).
+
 ``'lspb'``: the reference study's method (C1 only, acceleration steps, jerk unbounded)
     1. ``gmr_tolerance`` as above;
     2. ``parabolic_blend``: an LSPB replacing ``blend_window`` samples each side when the gap
@@ -29,7 +35,7 @@ import dataclasses
 
 import numpy as np
 
-from skillblend_blend import gmr_tolerance, jerk_limited, lspb, qp_transition
+from skillblend_blend import gmr_tolerance, jerk_limited, lspb, qp_transition, qp_tube
 from skillblend_blend.time_parameterization import Limits, trapezoid_move
 
 #: How far a join may leave the samples it replaces [rad, per joint]: the Ruckig window search
@@ -118,7 +124,7 @@ def close(before, after, index, opts, limits, dt):
     gap = float(np.abs(after.q[0] - before.q[-1]).max())
     out, nxt, prefix, detail = _gmr_close(before, after, gap, opts, limits, dt)
     residual = float(np.abs(nxt[0] - out[-1]).max())
-    method = _close_jerk_limited if opts.join == 'jerk_limited' else _close_lspb
+    method = _close_lspb if opts.join == 'lspb' else _close_jerk_limited
     return method(out, nxt, before, after, index, gap, residual, prefix, detail, opts, limits, dt)
 
 
@@ -188,11 +194,36 @@ def _close_jerk_limited(out, nxt, before, after, index, gap, residual, prefix, d
         if excess <= opts.path_tolerance:
             break
     excess, wa, wb, traj, qa, qb = best
-    mv = jerk_limited.sample(traj, qa, qb, dt)
     keep = len(out) - wa
+    text = f'windows {wa}/{wb}, beyond the replaced span {excess * 1e3:.1f} mrad'
+    if opts.join == 'qp_tube':
+        bridge = _qp_tube(out, nxt, before, after, wa, wb, max(traj.duration, floor), opts, limits, dt)
+        if isinstance(bridge, np.ndarray):
+            junction = Junction(index, before.name, after.name, gap, residual, prefix + 'qp_tube',
+                                (len(bridge) - 1) * dt, '; '.join(detail + [f'windows {wa}/{wb}']))
+            return np.vstack([out[:keep], bridge[1:-1]]), nxt[wb:], junction, keep
+        text += f'; qp_tube: {bridge}, the Ruckig move kept'
+    mv = jerk_limited.sample(traj, qa, qb, dt)
     junction = Junction(index, before.name, after.name, gap, residual, prefix + 'jerk_limited', mv.duration,
-                        '; '.join(detail + [f'windows {wa}/{wb}, beyond the replaced span {excess * 1e3:.1f} mrad']))
+                        '; '.join(detail + [text]))
     return np.vstack([out[:keep], mv.q[1:-1]]), nxt[wb:], junction, keep
+
+
+def _qp_tube(out, nxt, before, after, wa, wb, first_duration, opts, limits, dt):
+    """The QP join over windows (wa, wb): its samples (first = out[-wa - 1], last = nxt[wb]), or why not."""
+    state_a = jerk_limited.boundary_state(out[:len(out) - wa], dt, 'end')
+    state_b = jerk_limited.boundary_state(nxt[wb:], dt, 'start')
+    # Σ of the replaced samples where the side is a GMR skill (its samples end ``out``)
+    cov_a = cov_b = None
+    if before.cov is not None and not before.rest and wa + 1 <= len(before.cov):
+        cov_a = before.cov[len(before.cov) - wa - 1:]
+    if after.cov is not None and not after.rest and wb + 1 <= len(after.cov):
+        cov_b = after.cov[:wb + 1]
+    try:
+        return qp_tube.solve(state_a, state_b, out[len(out) - wa - 1:], nxt[:wb + 1], limits, dt, cov_a, cov_b,
+                             opts.gmr_confidence, opts.path_tolerance, first_duration, opts.qp_solver).q
+    except qp_tube.TubeError as exc:
+        return str(exc)
 
 
 # --- the study's LSPB join -------------------------------------------------------------------------

@@ -26,7 +26,7 @@ __all__ = ['SkillTrajectory', 'SequenceOptions', 'SequenceResult', 'GripperEvent
 
 DEFAULT_BLEND_WINDOW = 20
 GRIPPER_EVENTS = ('open', 'close')
-JOINS = ('jerk_limited', 'lspb')
+JOINS = ('jerk_limited', 'qp_tube', 'lspb')
 #: Relative slack of the final limit check: finite-difference rounding of a profile that rides
 #: exactly on a limit.
 LIMIT_CHECK_TOLERANCE = 1.02
@@ -91,7 +91,8 @@ class SequenceOptions:
         (:func:`retime_limits`; capped by a scale only where one is set), never slower than
         taught; steps with a duration keep it.
     join : str
-        'jerk_limited' (default) or 'lspb' (the study's method).
+        'jerk_limited' (default, Ruckig), 'qp_tube' (the same windows, joined by a minimum-jerk
+        QP that keeps the replaced part inside the GMR tube) or 'lspb' (the study's method).
     path_tolerance : float
         How far a join may leave the samples it replaces [rad] (joins.DEFAULT_PATH_TOLERANCE).
     lspb_max_gap, gmr_window, gmr_confidence, qp_solver, qp_knot_dt
@@ -237,7 +238,7 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
         own = np.max([np.abs(np.diff(pc.q, n=3, axis=0)).max(axis=0) / dt ** 3 for pc in pieces if len(pc.q) > 3]
                      + [np.zeros(6)], axis=0)
         _check_limits(blended, dt, dataclasses.replace(ceiling, jerk=np.maximum(ceiling.jerk, own)),
-                      jerk=opts.join == 'jerk_limited')
+                      jerk=opts.join != 'lspb')
     plain, _, plain_events, pjt = _join(pieces, opts, limits, dt, blended=False)
     t = np.arange(len(blended)) * dt
     pt = np.arange(len(plain)) * dt

@@ -109,16 +109,17 @@ def smooth_skills(moving_ends):
     return out
 
 
+@pytest.mark.parametrize('join', ['jerk_limited', 'qp_tube'])
 @pytest.mark.parametrize('moving_ends', [False, True])
 @pytest.mark.parametrize('join_window', [0, 20])
-def test_every_junction_is_c2_and_jerk_limited(moving_ends, join_window):
+def test_every_junction_is_c2_and_jerk_limited(moving_ends, join_window, join):
     # home -> up (dwell, close) -> down (open) -> home: transfers, a stop, a dwell, a start from
-    # rest and gripper events. Expectations from the limits alone (independent of Ruckig):
+    # rest and gripper events, by Ruckig and by the QP. Expectations from the limits alone:
     # the second differences change by at most j dt per sample, and no sample exceeds v, a, j.
     steps = smooth_skills(moving_ends)
     steps[0].dwell, steps[0].gripper = 0.5, 'close'
     steps[1].gripper = 'open'
-    r = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(blend_window=join_window), DT)
+    r = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(blend_window=join_window, join=join), DT)
     limits = Limits.ur5e()
     qd = np.diff(r.q, axis=0) / DT
     qdd = np.diff(qd, axis=0) / DT
@@ -134,7 +135,7 @@ def test_every_junction_is_c2_and_jerk_limited(moving_ends, join_window):
     for e in r.events:
         assert np.all(np.abs(qd[e.index - 1]) <= limits.jerk * DT ** 2)
         assert np.all(np.abs(qdd[e.index - 2]) <= limits.jerk * DT * 1.01)
-    assert [j.method for j in r.junctions].count('jerk_limited') >= 3
+    assert [j.method for j in r.junctions].count(join) >= 3
 
 
 def test_without_time_parameterisation_bridges_take_at_least_the_baseline_time():
