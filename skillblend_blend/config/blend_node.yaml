@@ -11,7 +11,7 @@ blend:
       acceleration_scale: 0.10026761414789406  # fraction of the UR5e acceleration limits [1]: 1.4 rad/s^2 (UR movej)
       jerk_scale: 0.02005352282957881  # fraction of the UR5e jerk limits [1]: 1.4 rad/s^3
                                  #   (defaults documented in skillblend_blend.time_parameterization)
-    join: jerk_limited           # junction method: jerk_limited (C2, Ruckig) or lspb (the study's LSPB + QP, C1)
+    join: jerk_limited           # junction method: jerk_limited (C2, Ruckig), qp_tube (C2, min-jerk QP inside the GMR tube) or lspb (the study's LSPB + QP, C1)
     path_tolerance: 0.002        # how far a join may leave the skill samples it replaces [rad]
     lspb:
       max_gap: 0.15              # largest joint gap bridged by an LSPB; larger gaps get a QP transition [rad]
