@@ -3,8 +3,8 @@
 A junction from the state (q, q̇, q̈) of the piece before to the state of the piece after, like
 the Ruckig join (:mod:`skillblend_blend.jerk_limited`), but the motion is the solution of a QP:
 
-- unknowns: the coefficients of a quintic B-spline per joint, knots every ``knot_dt`` over the
-  duration T (so q, q̇, q̈ and q⃛ are C2-continuous polynomials, linear in the unknowns);
+- unknowns: the coefficients of a quintic B-spline per joint, knots every KNOT_DT over the
+  duration T (simple knots: q is C4, so q̈ and q⃛ are continuous; all linear in the unknowns);
 - objective: ∫ |q⃛|² dt over the six joints (minimum jerk), sampled at COLLOCATION points
   per knot interval;
 - equalities: q, q̇, q̈ at both ends equal the boundary states (C2 at both seams);
