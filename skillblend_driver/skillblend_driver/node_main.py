@@ -2,9 +2,9 @@
 
 The stop signals are handled here, not by rclpy's own handlers: with those, about one stop in
 twenty on a loaded 2-core machine left a node waiting in ``rcl_wait`` for good (the signal had
-arrived; the executor was never woken), and ``skillblend up`` killed it after 10 s. A Python
-handler runs in the main thread whenever it is between bytecodes, and the executor is spun in
-slices of at most SPIN_SLICE, so a stop is seen within one slice whatever the executor does.
+arrived; the executor was never woken), and ``skillblend up`` killed it after 10 s. Here a
+Python handler records the signal and the executor is spun in slices of at most SPIN_SLICE, so
+the main thread sees a stop within one slice whatever the executor does, and shuts down itself.
 """
 import signal
 
@@ -28,10 +28,10 @@ def spin_node(node_factory, args=None, threads=1):
     stopped = []
 
     def on_signal(signum, frame):
-        # As rclpy's handler does: the context goes down, so waits on it end and the node's last
-        # calls (call_while_up) know it is stopping.
+        # Only recorded: a Python handler runs between any two bytecodes of the main thread,
+        # also inside rclpy's Context.ok(), which holds a non-reentrant lock that shutting the
+        # context down here would wait for forever (seen once in `make test`).
         stopped.append(signum)
-        rclpy.try_shutdown()
 
     previous = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
     node = None
@@ -41,11 +41,14 @@ def spin_node(node_factory, args=None, threads=1):
         executor.add_node(node)
         while not stopped and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_SLICE)
+        # As rclpy's own handler does: the context goes first, so waits on it in other threads
+        # end, and the node's last calls (call_while_up) know it is stopping.
+        rclpy.try_shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:
-        # The signal shut the context down while the executor was building its wait set
-        # ("the given context is not valid"): a stop, not a failure.
+        # The context went down while the executor was building its wait set ("the given
+        # context is not valid"): a stop, not a failure.
         if rclpy.ok():
             raise
     finally:
@@ -57,7 +60,7 @@ def spin_node(node_factory, args=None, threads=1):
         try:
             rclpy.try_shutdown()
         except RCLError:
-            # the signal handler shut the context down between try_shutdown's check and its call
+            # another thread shut the context down between try_shutdown's check and its call
             pass
         for s, handler in previous.items():
             signal.signal(s, handler)
@@ -65,10 +68,11 @@ def spin_node(node_factory, args=None, threads=1):
 
 
 def call_while_up(node, function, *args):
-    """``function(*args)``; a failure after SIGINT/SIGTERM shut ``node``'s context down is ignored.
+    """``function(*args)``; a failure once ``node``'s context has been shut down is ignored.
 
-    A node's last words on exit (a zero twist, a zero wrench, an action result) race the signal
-    handler: the context can go between a check and the call, which then raises.
+    A node's last words on exit (a zero twist, a zero wrench, an action result) race the
+    shutdown after SIGINT/SIGTERM: the context can go between a check and the call, which then
+    raises.
     """
     try:
         return function(*args)
