@@ -12,15 +12,18 @@ Two reasons to keep subscriptions off a node's main executor:
   (Jazzy rclpy: ``InvalidHandle`` from the subscription's QoS event handler in ``add_to_wait_set``).
   A helper is destroyed only after its own executor has stopped, so nothing races.
 
-The thread spins in short slices and checks a stop flag rather than being stopped by
-``Executor.shutdown``: Jazzy's shutdown destroys the executor's guard condition without waiting
-for a ``spin_once`` in progress, whose task then triggers it (``InvalidHandle``).
+The thread spins until a future completes rather than being stopped by ``Executor.shutdown``:
+Jazzy's shutdown destroys the executor's guard condition without waiting for a ``spin_once`` in
+progress, whose task then triggers it (``InvalidHandle``). (Not in timed slices either: every
+``spin_once(timeout_sec)`` creates and destroys a timer, CPU that the driver's 500 Hz loop
+shares through the GIL.)
 """
 import threading
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.task import Future
 
 
 class SubscriberNode:
@@ -30,9 +33,6 @@ class SubscriberNode:
     the global arguments so that a ``__node:=`` remap renames only the parent.
     """
 
-    #: Longest wait of one spin slice [s]: the bound on how long ``shutdown`` waits for the thread.
-    SLICE = 0.1
-
     def __init__(self, parent, subscriptions, suffix):
         """``subscriptions``: iterable of (message type, topic, callback, QoS depth)."""
         name = f'_{parent.get_name()}_{suffix}'
@@ -41,7 +41,7 @@ class SubscriberNode:
         for msg_type, topic, callback, depth in subscriptions:
             self.node.create_subscription(msg_type, parent.resolve_topic_name(topic), callback, depth)
         self._context = parent.context
-        self._stop = threading.Event()
+        self._stop = Future()
         self.executor = SingleThreadedExecutor(context=parent.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
@@ -49,12 +49,11 @@ class SubscriberNode:
 
     def _spin(self):
         try:
-            while not self._stop.is_set() and self._context.ok():
-                self.executor.spin_once(timeout_sec=self.SLICE)
+            self.executor.spin_until_future_complete(self._stop)
         except ExternalShutdownException:
             pass
         except RCLError:
-            # SIGINT's handler shut the context down while spin_once built its wait set.
+            # the context was shut down while spin_once built its wait set
             if self._context.ok():
                 raise
 
@@ -62,8 +61,7 @@ class SubscriberNode:
         """Stop the thread, then destroy the helper node. Safe to call twice."""
         if self.node is None:
             return
-        self._stop.set()
-        self.executor.wake()
+        self._stop.set_result(True)   # its done callback wakes the executor
         self._thread.join()
         self.executor.shutdown()
         self.node.destroy_node()
