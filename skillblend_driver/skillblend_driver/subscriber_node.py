@@ -12,18 +12,17 @@ Two reasons to keep subscriptions off a node's main executor:
   (Jazzy rclpy: ``InvalidHandle`` from the subscription's QoS event handler in ``add_to_wait_set``).
   A helper is destroyed only after its own executor has stopped, so nothing races.
 
-The thread spins until a future completes rather than being stopped by ``Executor.shutdown``:
-Jazzy's shutdown destroys the executor's guard condition without waiting for a ``spin_once`` in
-progress, whose task then triggers it (``InvalidHandle``). (Not in timed slices either: every
-``spin_once(timeout_sec)`` creates and destroys a timer, CPU that the driver's 500 Hz loop
-shares through the GIL.)
+The thread spins until a stop flag is set (``shutdown`` sets it and wakes the executor) rather
+than being stopped by ``Executor.shutdown``: Jazzy's shutdown destroys the executor's guard
+condition without waiting for a ``spin_once`` in progress, whose task then triggers it
+(``InvalidHandle``). Not in timed slices: every ``spin_once(timeout_sec)`` creates and destroys a
+timer, CPU the driver's 500 Hz loop shares through the GIL.
 """
 import threading
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.task import Future
 
 
 class SubscriberNode:
@@ -41,7 +40,7 @@ class SubscriberNode:
         for msg_type, topic, callback, depth in subscriptions:
             self.node.create_subscription(msg_type, parent.resolve_topic_name(topic), callback, depth)
         self._context = parent.context
-        self._stop = Future()
+        self._stop = threading.Event()
         self.executor = SingleThreadedExecutor(context=parent.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
@@ -49,7 +48,8 @@ class SubscriberNode:
 
     def _spin(self):
         try:
-            self.executor.spin_until_future_complete(self._stop)
+            while not self._stop.is_set() and self._context.ok():
+                self.executor.spin_once()
         except ExternalShutdownException:
             pass
         except RCLError:
@@ -61,7 +61,8 @@ class SubscriberNode:
         """Stop the thread, then destroy the helper node. Safe to call twice."""
         if self.node is None:
             return
-        self._stop.set_result(True)   # its done callback wakes the executor
+        self._stop.set()
+        self.executor.wake()   # the wait returns and the loop sees the flag
         self._thread.join()
         self.executor.shutdown()
         self.node.destroy_node()
