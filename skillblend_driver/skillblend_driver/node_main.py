@@ -1,21 +1,21 @@
 """The Jazzy ``main`` every skillblend node uses: spin, exit 0 on SIGINT/SIGTERM without a traceback.
 
-rclpy's own signal handler shuts the context down and wakes the executors. About one stop in
-twenty on a loaded 2-core machine left a node waiting in ``rcl_wait`` for good anyway (py-spy:
-the main thread idle in the wait), and ``skillblend up`` killed it after 10 s. A daemon thread
-therefore watches the context and, once it is down, wakes the executor every STOP_CHECK until
-the spin has ended. (Handling the signals in Python instead cost the busy nodes CPU in their
-hot path or deadlocked on rclpy's context lock; the watch is off that path.)
+The stop signals are handled here, not by rclpy's own handlers: with those, about one stop in
+twenty on a loaded 2-core machine left a node waiting in ``rcl_wait`` for good (the signal had
+arrived; the executor was never woken), and ``skillblend up`` killed it after 10 s. Here a
+Python handler records the signal and the executor is spun in slices of at most SPIN_SLICE, so
+the main thread sees a stop within one slice whatever the executor does, and shuts down itself.
 """
-import threading
-import time
+import signal
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
-#: Period of the context watch [s]: the bound on how late a missed wake-up is made good.
-STOP_CHECK = 0.1
+#: Longest wait of one executor slice [s]: the bound on how late a stop signal is seen.
+SPIN_SLICE = 0.1
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def spin_node(node_factory, args=None, threads=1):
@@ -24,19 +24,31 @@ def spin_node(node_factory, args=None, threads=1):
     ``threads`` > 1 spins a MultiThreadedExecutor (nodes whose service callbacks wait on
     other services need it, with reentrant callback groups).
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stopped = []
+
+    def on_signal(signum, frame):
+        # Only recorded: a Python handler runs between any two bytecodes of the main thread,
+        # also inside rclpy's Context.ok(), which holds a non-reentrant lock that shutting the
+        # context down here would wait for forever (seen once in `make test`).
+        stopped.append(signum)
+
+    previous = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
     node = None
     try:
         node = node_factory()
         executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
         executor.add_node(node)
-        threading.Thread(target=_wake_once_down, args=(executor,), name='wake_once_down', daemon=True).start()
-        executor.spin()
+        while not stopped and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_SLICE)
+        # As rclpy's own handler does: the context goes first, so waits on it in other threads
+        # end, and the node's last calls (call_while_up) know it is stopping.
+        rclpy.try_shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:
-        # SIGINT/SIGTERM's handler shut the context down while a MultiThreadedExecutor was
-        # building its wait set ("the given context is not valid"): a stop, not a failure.
+        # The context went down while the executor was building its wait set ("the given
+        # context is not valid"): a stop, not a failure.
         if rclpy.ok():
             raise
     finally:
@@ -48,28 +60,19 @@ def spin_node(node_factory, args=None, threads=1):
         try:
             rclpy.try_shutdown()
         except RCLError:
-            # SIGINT's handler shut the context down between try_shutdown's check and its call
+            # another thread shut the context down between try_shutdown's check and its call
             pass
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return 0
 
 
-def _wake_once_down(executor):
-    """Wait for the default context to go down, then wake ``executor`` every STOP_CHECK."""
-    while rclpy.ok():
-        time.sleep(STOP_CHECK)
-    while True:   # a daemon: ends with the process
-        try:
-            executor.wake()
-        except Exception:  # the executor is being torn down: nothing left to wake
-            return
-        time.sleep(STOP_CHECK)
-
-
 def call_while_up(node, function, *args):
-    """``function(*args)``; a failure after SIGINT/SIGTERM shut ``node``'s context down is ignored.
+    """``function(*args)``; a failure once ``node``'s context has been shut down is ignored.
 
-    A node's last words on exit (a zero twist, a zero wrench, an action result) race the signal
-    handler: the context can go between a check and the call, which then raises.
+    A node's last words on exit (a zero twist, a zero wrench, an action result) race the
+    shutdown after SIGINT/SIGTERM: the context can go between a check and the call, which then
+    raises.
     """
     try:
         return function(*args)

@@ -12,11 +12,9 @@ Two reasons to keep subscriptions off a node's main executor:
   (Jazzy rclpy: ``InvalidHandle`` from the subscription's QoS event handler in ``add_to_wait_set``).
   A helper is destroyed only after its own executor has stopped, so nothing races.
 
-The thread spins until a stop flag is set (``shutdown`` sets it and wakes the executor) rather
-than being stopped by ``Executor.shutdown``: Jazzy's shutdown destroys the executor's guard
-condition without waiting for a ``spin_once`` in progress, whose task then triggers it
-(``InvalidHandle``). Not in timed slices: every ``spin_once(timeout_sec)`` creates and destroys a
-timer, CPU the driver's 500 Hz loop shares through the GIL.
+The thread spins in short slices and checks a stop flag rather than being stopped by
+``Executor.shutdown``: Jazzy's shutdown destroys the executor's guard condition without waiting
+for a ``spin_once`` in progress, whose task then triggers it (``InvalidHandle``).
 """
 import threading
 
@@ -31,6 +29,9 @@ class SubscriberNode:
     Topic names are resolved by ``parent`` (its namespace and remappings apply); the helper ignores
     the global arguments so that a ``__node:=`` remap renames only the parent.
     """
+
+    #: Longest wait of one spin slice [s]: the bound on how long ``shutdown`` waits for the thread.
+    SLICE = 0.1
 
     def __init__(self, parent, subscriptions, suffix):
         """``subscriptions``: iterable of (message type, topic, callback, QoS depth)."""
@@ -49,11 +50,11 @@ class SubscriberNode:
     def _spin(self):
         try:
             while not self._stop.is_set() and self._context.ok():
-                self.executor.spin_once()
+                self.executor.spin_once(timeout_sec=self.SLICE)
         except ExternalShutdownException:
             pass
         except RCLError:
-            # the context was shut down while spin_once built its wait set
+            # SIGINT's handler shut the context down while spin_once built its wait set.
             if self._context.ok():
                 raise
 
@@ -62,7 +63,7 @@ class SubscriberNode:
         if self.node is None:
             return
         self._stop.set()
-        self.executor.wake()   # the wait returns and the loop sees the flag
+        self.executor.wake()
         self._thread.join()
         self.executor.shutdown()
         self.node.destroy_node()
