@@ -129,7 +129,7 @@ def bench_transfers(skills):
         except qp_transition.TransitionError as exc:
             wq, tq, vq = float('nan'), float('nan'), f'({exc})'[:20]
         print(f'{label:28s} {mv.duration:8.3f} {tq:7.3f} {tq / mv.duration:7.3f} {wr * 1e3:8.2f} {wq * 1e3:8.1f} '
-              f'{wq / wr:8.0f} {violations(mv.q, DT, move_limits(limits, a, b)):9d} {vq!s:>8s}   '
+              f'{wq / wr:8.0f} {violations(mv.q, DT, jerk_limited.boundary_limits(limits, a, b)):9d} {vq!s:>8s}   '
               f'(Ruckig calculation alone {wc * 1e3:.3f} ms)')
     print('(the QP bounds v and a only: shorter where it may jerk, its violations are jerk samples; each move is '
           'checked against the limits raised to its boundary states, as jerk_limited.plan does)')
@@ -153,7 +153,7 @@ def bench_tube(skills):
         wr, mv = best_of(lambda sa=sa, sb=sb: jerk_limited.move(*sa, *sb, limits, DT))
         wt, tj = best_of(lambda sa=sa, sb=sb, wa=wa, wb=wb, ca=ca, cb=cb: qp_tube.solve(
             sa, sb, wa, wb, limits, DT, ca, cb, first_duration=None), 1)
-        lim = move_limits(limits, sa, sb)
+        lim = jerk_limited.boundary_limits(limits, sa, sb)
 
         def outside(q, w=w, wa=wa, wb=wb, ca=ca, cb=cb):
             n = 0
@@ -166,11 +166,6 @@ def bench_tube(skills):
               f'{outside(mv.q):17d} {outside(tj.q):5d}')
     print('(window: replaced samples each side; out of tube: replaced samples outside the chi2_6(0.95) ellipsoid '
           'of their GMR sample; Ruckig is time-optimal without a path constraint)')
-
-
-def move_limits(limits, a, b):
-    """The limits a move from state ``a`` to ``b`` is planned under (jerk_limited.plan's raise)."""
-    return jerk_limited.boundary_limits(limits, a, b)
 
 
 def bench_retime(skills):

@@ -33,7 +33,7 @@ from scipy import sparse
 from scipy.interpolate import BSpline
 from scipy.stats import chi2
 
-from skillblend_blend import jerk_limited
+from skillblend_blend import jerk_limited, retime
 from skillblend_blend.time_parameterization import shortest_fit
 
 #: Knot spacing of the B-spline [s] and constraint points per knot interval.
@@ -231,11 +231,4 @@ def _sample_problem(q, dt, limits, tubes, tolerance=1e-6):
         for (mu, vec, half), x in zip(tube, samples):
             if np.any(np.abs(vec @ (x - mu)) > half * (1 + 1e-3) + 1e-9):
                 return f'leaves the tube of the piece {label}'
-    for name, nu, lim in (('velocity', 1, limits.velocity), ('acceleration', 2, limits.acceleration),
-                          ('jerk', 3, limits.jerk)):
-        d = np.diff(q, n=nu, axis=0) / dt ** nu
-        if len(d) and float((np.abs(d) / lim).max()) > 1 + tolerance:
-            return f'{name} {float((np.abs(d) / lim).max()):.3f} x its limit'
-    if np.any(q < limits.lower) or np.any(q > limits.upper):
-        return 'position limit'
-    return None
+    return retime.limit_problem(q, dt, limits, tolerance)
