@@ -12,9 +12,12 @@ Two reasons to keep subscriptions off a node's main executor:
   (Jazzy rclpy: ``InvalidHandle`` from the subscription's QoS event handler in ``add_to_wait_set``).
   A helper is destroyed only after its own executor has stopped, so nothing races.
 
-The thread spins in short slices and checks a stop flag rather than being stopped by
+The thread checks a stop flag between ``spin_once`` calls rather than being stopped by
 ``Executor.shutdown``: Jazzy's shutdown destroys the executor's guard condition without waiting
-for a ``spin_once`` in progress, whose task then triggers it (``InvalidHandle``).
+for a ``spin_once`` in progress, whose task then triggers it (``InvalidHandle``). A guard
+condition of the helper wakes it (``Executor.wake`` only makes rclpy wait again, so
+``spin_once`` would not return), and ``spin_once`` has no timeout: a timed one creates a timer
+for every wait.
 """
 import threading
 
@@ -30,9 +33,6 @@ class SubscriberNode:
     the global arguments so that a ``__node:=`` remap renames only the parent.
     """
 
-    #: Longest wait of one spin slice [s]: the bound on how long ``shutdown`` waits for the thread.
-    SLICE = 0.1
-
     def __init__(self, parent, subscriptions, suffix):
         """``subscriptions``: iterable of (message type, topic, callback, QoS depth)."""
         name = f'_{parent.get_name()}_{suffix}'
@@ -42,6 +42,7 @@ class SubscriberNode:
             self.node.create_subscription(msg_type, parent.resolve_topic_name(topic), callback, depth)
         self._context = parent.context
         self._stop = threading.Event()
+        self._wake = self.node.create_guard_condition(lambda: None)
         self.executor = SingleThreadedExecutor(context=parent.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
@@ -50,7 +51,7 @@ class SubscriberNode:
     def _spin(self):
         try:
             while not self._stop.is_set() and self._context.ok():
-                self.executor.spin_once(timeout_sec=self.SLICE)
+                self.executor.spin_once()
         except ExternalShutdownException:
             pass
         except RCLError:
@@ -63,7 +64,7 @@ class SubscriberNode:
         if self.node is None:
             return
         self._stop.set()
-        self.executor.wake()
+        self._wake.trigger()
         self._thread.join()
         self.executor.shutdown()
         self.node.destroy_node()

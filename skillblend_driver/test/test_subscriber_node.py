@@ -70,3 +70,14 @@ def test_helpers_come_and_go_without_killing_the_parents_executor(spun_parent, m
     # Every helper received the stream while it lived.
     assert min(received) >= 3
     helper.shutdown()  # a second shutdown is harmless
+
+
+def test_an_idle_helper_stops_at_once(spun_parent):
+    """No message ever arrives: only the helper's own wake-up can end its spin_once (no timeout)."""
+    parent, errors = spun_parent
+    helper = SubscriberNode(parent, [(PoseStamped, '/subscriber_node_silent', lambda m: None, 10)], 'idle')
+    done = threading.Thread(target=helper.shutdown, daemon=True)
+    done.start()
+    done.join(timeout=20.0)  # a bound on a hang, not a timing figure
+    assert not done.is_alive(), 'the helper thread never woke up'
+    assert helper.node is None and not errors
