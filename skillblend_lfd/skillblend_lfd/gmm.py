@@ -15,6 +15,8 @@ from scipy import linalg
 from scipy.special import logsumexp
 
 DEFAULT_N_COMPONENTS = 8
+#: Component counts K tried when K is chosen by BIC [1].
+DEFAULT_BIC_CANDIDATES = (2, 4, 6, 8, 10, 12)
 
 
 @dataclass
@@ -183,7 +185,7 @@ def _m_step_stats(S, n, D, iu, reg):
     return nk / n, means, covs
 
 
-def fit_gmm_bic(X, candidates=(2, 4, 6, 8, 10, 12), seed=0, **kwargs):
+def fit_gmm_bic(X, candidates=DEFAULT_BIC_CANDIDATES, seed=0, **kwargs):
     """Fit one GMM per K in ``candidates`` and return (best GMM by BIC, {K: BIC})."""
     scores, best = {}, None
     for k in candidates:

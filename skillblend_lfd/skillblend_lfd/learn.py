@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 from skillblend_driver import ur5e
 from skillblend_lfd.cartesian_dmp import continuous_quaternions, fit_cartesian_dmp
 from skillblend_lfd.dmp import DEFAULT_N_BASIS, fit_dmp
-from skillblend_lfd.gmm import DEFAULT_N_COMPONENTS, fit_gmm, fit_gmm_bic
+from skillblend_lfd.gmm import DEFAULT_BIC_CANDIDATES, DEFAULT_N_COMPONENTS, fit_gmm, fit_gmm_bic
 from skillblend_lfd.phase import dtw_phase, medoid, phase
 from skillblend_lfd.skills import CartesianDMPSkill, GMRSkill, JointDMPSkill
 from skillblend_lfd.smoothing import DEFAULT_TIME_CONSTANT
@@ -36,7 +36,7 @@ class LearnOptions:
     seed: int = 0
     demo_index: int = None     # DMP: which demo; None = the medoid
     bic: bool = False          # GMR: choose K by BIC among bic_candidates
-    bic_candidates: tuple = (2, 4, 6, 8, 10, 12)
+    bic_candidates: tuple = DEFAULT_BIC_CANDIDATES
     dtw: bool = False          # GMR: phase by DTW alignment to the medoid demo instead of time / duration
     dmp_params: dict = field(default_factory=dict)   # alpha_y, beta_y, alpha_x
     trim_threshold: float = 2e-3

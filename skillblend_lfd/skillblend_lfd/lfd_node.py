@@ -22,7 +22,7 @@ from skillblend_lfd.bag_io import BagError
 from skillblend_lfd.demo_cache import read_demo
 from skillblend_lfd.demo_paths import RequestError, resolve_demos
 from skillblend_lfd.dmp import DEFAULT_ALPHA_X, DEFAULT_ALPHA_Y, DEFAULT_BETA_Y, DEFAULT_N_BASIS
-from skillblend_lfd.gmm import DEFAULT_N_COMPONENTS
+from skillblend_lfd.gmm import DEFAULT_BIC_CANDIDATES, DEFAULT_N_COMPONENTS
 from skillblend_lfd.learn import METHODS, LearnOptions, learn
 from skillblend_lfd.skill_library import SkillError, SkillLibrary, check_name
 from skillblend_lfd.smoothing import DEFAULT_TIME_CONSTANT
@@ -62,7 +62,7 @@ PARAMETERS = (
     Param('gmm.n_components', DEFAULT_N_COMPONENTS, 'GMM components K [1] (request n_components 0 uses this)',
           (1, 200)),
     Param('gmm.bic', False, 'choose K by BIC among gmm.bic_candidates when the request leaves K at 0'),
-    Param('gmm.bic_candidates', [2, 4, 6, 8, 10, 12], 'K values tried by BIC [1]', (1, 200)),
+    Param('gmm.bic_candidates', list(DEFAULT_BIC_CANDIDATES), 'K values tried by BIC [1]', (1, 200)),
     Param('gmr.dtw', False, 'GMR input phase by DTW alignment to the medoid demo (else t / duration per demo)'),
     Param('trim.threshold', DEFAULT_THRESHOLD, "a sample is idle while within this of the demo's first / last "
           'pose [rad]', (0.0, 1.0)),
