@@ -15,6 +15,8 @@ that has no such gate (then nothing guards ``/cmd_twist`` but that consumer).
 A zeroing of the F/T sensor while enabled (``/driver/zero_ft_sensor``) is followed by the filter
 (:func:`skillblend_admittance.ft_filter.sensor_was_zeroed`): no phantom force is left.
 """
+import threading
+
 import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -28,6 +30,7 @@ from skillblend_driver import conversions
 from skillblend_driver.node_main import call_while_up, spin_node
 from skillblend_driver.node_parameters import declare
 from skillblend_driver.parameter_spec import Param
+from skillblend_driver.subscriber_node import SubscriberNode
 
 # Defaults come from the cores' dataclasses; the group prefix picks the dataclass.
 _A, _F = AdmittanceParams(), FtFilterParams()
@@ -111,25 +114,29 @@ class AdmittanceNode(Node):
 
         self.twist_pub = self.create_publisher(TwistStamped, '/cmd_twist', 10)
         self.filtered_pub = self.create_publisher(WrenchStamped, '/wrench_filtered', 10)
-        self.create_subscription(PoseStamped, '/tcp_pose', self.on_pose, 10)
-        self.create_subscription(WrenchStamped, '/wrench', self.on_wrench, 10)
-        # One thread: the enable service is a coroutine that awaits the driver's answer (its own
-        # group, so the answer and /wrench, in the default group, are handled meanwhile); every
-        # state change happens between two callbacks. (A MultiThreadedExecutor cost this node far
-        # more CPU at 500 Hz: on 2 loaded cores the twist stream then paused past the driver's
-        # watchdog and taught demos fell short.)
+        # The enable service is a coroutine on the node's one executor thread that awaits the
+        # driver's answer (its own group, so that answer is handled meanwhile). The two 500 Hz
+        # streams run on a helper's event executor: on the node's executor each message cost
+        # about 0.3 ms of rclpy's wait-set bookkeeping, which on 2 loaded cores held the
+        # simulated cell at about half of real time while teaching. State that both threads
+        # change is changed under one lock.
+        self._lock = threading.Lock()
         self.create_service(SetBool, '~/enable', self.on_enable, callback_group=ReentrantCallbackGroup())
         self.stop_client = self.create_client(Trigger, '/driver/stop')
         self.gate_client = self.create_client(SetBool, gate) if gate else None
         self.zeroings_seen = 0
         self.requests = 0  # enable/disable requests so far: a later one supersedes an awaiting one
+        self.streams = SubscriberNode(self, [(PoseStamped, '/tcp_pose', self.on_pose, 10),
+                                             (WrenchStamped, '/wrench', self.on_wrench, 10)], 'streams')
 
     def _now(self):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def on_pose(self, msg):
-        self.position, self.quaternion = conversions.pose_to_arrays(msg)
-        self.pose_time = self._now()
+        position, quaternion = conversions.pose_to_arrays(msg)
+        with self._lock:
+            self.position, self.quaternion = position, quaternion
+            self.pose_time = self._now()
 
     async def _gate(self, on):
         """Ask the driver to obey (``on``) or ignore /cmd_twist; return '' or why it failed."""
@@ -181,28 +188,42 @@ class AdmittanceNode(Node):
             response.message = f'admittance not enabled: {failure}'
             self.get_logger().error(response.message)
             return response
-        self.filter.zero(self.last_raw, self.quaternion)
-        self.state = admittance.reset()
-        self.last_stamp = None
-        self.enabled = True
+        with self._lock:
+            self.filter.zero(self.last_raw, self.quaternion)
+            self.state = admittance.reset()
+            self.last_stamp = None
+            self.enabled = True
         response.success = True
         response.message = 'admittance enabled: F/T bias zeroed'
         self.get_logger().info(response.message)
         return response
 
     def _disable(self):
-        if self.enabled:
-            call_while_up(self, self.twist_pub.publish,
-                          conversions.array_to_twist(np.zeros(6), self.get_clock().now().to_msg()))
-        self.enabled = False
+        with self._lock:
+            if self.enabled:
+                call_while_up(self, self.twist_pub.publish,
+                              conversions.array_to_twist(np.zeros(6), self.get_clock().now().to_msg()))
+            self.enabled = False
 
     def on_wrench(self, msg):
+        with self._lock:
+            fault = self._step(msg)
+        if fault:
+            self.get_logger().error(f'admittance disabled: {fault}')
+            self._disable()
+            if self.stop_client.service_is_ready():
+                self.stop_client.call_async(Trigger.Request())
+            if self.gate_client is not None and self.gate_client.service_is_ready():
+                self.gate_client.call_async(SetBool.Request(data=False))
+
+    def _step(self, msg):
+        """One admittance step for a /wrench message (under the lock); return a fault or None."""
         raw = conversions.wrench_to_array(msg)
         now = self._now()
         self.last_raw = raw
         self.last_wrench_time = now
         if not self.enabled or self.quaternion is None:
-            return
+            return None
         if self.fixed_dt > 0:
             dt = self.fixed_dt
         else:
@@ -217,16 +238,12 @@ class AdmittanceNode(Node):
         self.state, twist = admittance.step(self.params, self.state, filtered, raw, self.position,
                                             self.quaternion, dt)
         if self.state.fault:
-            self.get_logger().error(f'admittance disabled: {self.state.fault}')
-            self._disable()
-            if self.stop_client.service_is_ready():
-                self.stop_client.call_async(Trigger.Request())
-            if self.gate_client is not None and self.gate_client.service_is_ready():
-                self.gate_client.call_async(SetBool.Request(data=False))
-            return
+            return self.state.fault
         self.twist_pub.publish(conversions.array_to_twist(twist, self.get_clock().now().to_msg()))
+        return None
 
     def shutdown(self):
+        self.streams.shutdown()
         self._disable()
 
 

@@ -21,6 +21,7 @@ from skillblend_admittance import bag_recorder
 from skillblend_driver.node_main import spin_node
 from skillblend_driver.node_parameters import declare
 from skillblend_driver.parameter_spec import Param
+from skillblend_driver.subscriber_node import SubscriberNode
 from skillblend_msgs.srv import StartRecording, StopRecording
 
 MSG_CLASSES = {
@@ -58,7 +59,7 @@ class RecorderNode(Node):
         self.data_dir.mkdir(parents=True, exist_ok=True)
 
         self.writer = None
-        self.subscriptions_ = []
+        self.streams = None
         self._lock = threading.Lock()
         self._stop_rolling = threading.Event()
         self._roller = None
@@ -86,9 +87,9 @@ class RecorderNode(Node):
                 response.message = str(exc)
                 return response
             self.writer = writer
-            for topic, msgtype in self.topics:
-                self.subscriptions_.append(self.create_subscription(
-                    MSG_CLASSES[msgtype], topic, self._recorder_callback(writer, topic), self.qos, raw=True))
+            self.streams = SubscriberNode(self, [
+                (MSG_CLASSES[msgtype], topic, self._recorder_callback(writer, topic), self.qos, True)
+                for topic, msgtype in self.topics], 'record')
             self._stop_rolling.clear()
             self._roller = threading.Thread(target=self._roll_loop, args=(writer,), daemon=True)
             self._roller.start()
@@ -119,9 +120,9 @@ class RecorderNode(Node):
         Raises what closing raised; then ``self.writer`` is kept (closed) so that a retry can
         write the messages it still holds.
         """
-        for sub in self.subscriptions_:
-            self.destroy_subscription(sub)
-        self.subscriptions_ = []
+        if self.streams is not None:
+            self.streams.shutdown()
+        self.streams = None
         self._stop_rolling.set()
         if self._roller is not None:
             self._roller.join()

@@ -73,7 +73,7 @@ def test_helpers_come_and_go_without_killing_the_parents_executor(spun_parent, m
 
 
 def test_an_idle_helper_stops_at_once(spun_parent):
-    """No message ever arrives: only the helper's own wake-up can end its spin_once (no timeout)."""
+    """No message ever arrives: the helper still stops (its spin_once waits at most SPIN_TIMEOUT)."""
     parent, errors = spun_parent
     helper = SubscriberNode(parent, [(PoseStamped, '/subscriber_node_silent', lambda m: None, 10)], 'idle')
     done = threading.Thread(target=helper.shutdown, daemon=True)
