@@ -12,7 +12,8 @@
 With the sim backend, teaching needs the driver in real-time mode (``sim.real_time``): the
 admittance law and the operator's hand count one 2 ms control period per driver message, which
 holds in real-time mode (also when the sim falls behind the wall clock) but not in fast mode.
-:func:`teach` switches a fast-mode driver to real time for the demos and back afterwards.
+:func:`teach` switches a fast-mode driver to real time for the demos and back afterwards; the
+moves to each demo's start (step 1, nobody teaching) run in fast mode.
 
 The arm is moved only by the admittance controller while recording: the operator applies a
 wrench at the simulated flange, the driver's F/T sensor measures it.
@@ -77,9 +78,9 @@ def teach(commander, skill, n_demos, seed=0, variation=True, speed_scale=0.0, ob
     bags = []
     restore_fast_mode = False
     try:
-        restore_fast_mode = _ensure_real_time(commander)
+        restore_fast_mode, sim = _ensure_real_time(commander)
         for i in range(int(n_demos)):
-            commander.move_to(q_start)
+            _move_to_start(commander, q_start, sim)
             commander.sleep(idle)
             _enabled(commander.enable_admittance(True))
             try:
@@ -117,9 +118,22 @@ def _enabled(response):
 
 
 def _ensure_real_time(commander):
-    """Put a fast-mode sim driver in real-time mode; True if it was in fast mode."""
+    """Put a fast-mode sim driver in real-time mode; return (it was in fast mode, it is the sim)."""
     values = commander.driver_parameters('backend', 'sim.real_time')
-    if values.get('backend') != 'sim' or values.get('sim.real_time', True):
-        return False
+    sim = values.get('backend') == 'sim'
+    if not sim or values.get('sim.real_time', True):
+        return False, sim
     commander.set_driver_parameters(**{'sim.real_time': True})
-    return True
+    return True, sim
+
+
+def _move_to_start(commander, q_start, sim):
+    """Move to the demo's start; in sim as fast as the simulation runs (no one teaches meanwhile)."""
+    if not sim:
+        commander.move_to(q_start)
+        return
+    commander.set_driver_parameters(**{'sim.real_time': False})
+    try:
+        commander.move_to(q_start)
+    finally:
+        commander.set_driver_parameters(**{'sim.real_time': True})
