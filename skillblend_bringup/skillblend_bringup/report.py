@@ -179,6 +179,9 @@ def render_page(results):
     if meta.get('timings'):
         lines += ['', 'Wall-clock time per phase [s]: '
                   + ', '.join(f'{k} {v:.1f}' for k, v in meta['timings'].items()) + '.']
+    if meta.get('render_seconds') is not None:
+        lines.append(f"Rendering ran in a background process beside the runs: {meta['render_seconds']:.1f} s in "
+                     "all; the rendering phase above is the wait for it after the last run.")
     return '\n'.join(lines) + '\n'
 
 

@@ -6,7 +6,6 @@ the full method's skills (``/blend/sequence_skills`` without options, not execut
 commander is passed in; this module imports no ROS. Each function returns report paths relative to
 ``out`` and raises on failure: the study catches that and writes the reason into the report.
 """
-import time
 
 import numpy as np
 
@@ -123,35 +122,6 @@ def animate(out, entry, progress, object_a_offset=(0.0, 0.0, 0.0)):
     n = animation.render_animation(path, recording, entry['name'], geometry=cell.CellGeometry(tuple(object_a_offset)),
                                    on_progress=lambda i, total: progress.say(f'  {entry["name"]}: frame {i}/{total}'))
     return _relative(out, path), n
-
-
-def render_all(out, results, progress, configurations):
-    """Animations of the recorded runs (:data:`ANIMATED`) and frames of the cell, into ``results``.
-
-    A failure leaves its reason in the entry (``animation_note``) or in ``meta['frames_note']``.
-    ``configurations``: the cell's named joint configurations (``skillblend_sim.cell``).
-    """
-    for entry in results['experiments']:
-        if entry['name'] not in ANIMATED:
-            continue
-        if not entry.get('states_file'):
-            entry['animation_note'] = 'No animation: the run was not executed, so no states were recorded.'
-            continue
-        started = time.monotonic()
-        try:
-            entry['animation'], entry['animation_frames'] = animate(out, entry, progress)
-            progress.say(f'animation of {entry["name"]}: {entry["animation_frames"]} frames in '
-                         f'{time.monotonic() - started:.1f} s ({entry["animation"]})')
-        except Exception as exc:
-            entry['animation_note'] = f'No animation: rendering failed: {exc}'
-            progress.say(f'{entry["name"]}: {entry["animation_note"]}')
-    full = next((e for e in reversed(results['experiments']) if e.get('executed_file')), None)
-    if full is not None:
-        try:
-            results['meta']['frames'] = frames(out, full['executed_file'], configurations)
-        except Exception as exc:
-            results['meta']['frames_note'] = f'Frames were not rendered: {exc}'
-            progress.say(results['meta']['frames_note'])
 
 
 def profile_plot(out, name, entry, reference=None):
