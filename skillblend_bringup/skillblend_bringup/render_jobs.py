@@ -25,16 +25,10 @@ class _Printer:
         print(f'[render] {text.strip()}', flush=True)
 
 
-def _animate(out, entry):
+def _timed(function, *args):
+    """In the worker: (``function(*args)``, its wall-clock time [s])."""
     started = time.monotonic()
-    path, n = study_media.animate(out, entry, _Printer())
-    return path, n, time.monotonic() - started
-
-
-def _frames(out, executed_file, configurations):
-    started = time.monotonic()
-    paths = study_media.frames(out, executed_file, configurations)
-    return paths, time.monotonic() - started
+    return function(*args), time.monotonic() - started
 
 
 class BackgroundRenderer:
@@ -54,14 +48,16 @@ class BackgroundRenderer:
         if not entry.get('states_file'):
             entry['animation_note'] = 'No animation: the run was not executed, so no states were recorded.'
             return
-        self._animations.append((entry, self._pool.submit(_animate, self.out, dict(entry))))
+        future = self._pool.submit(_timed, study_media.animate, self.out, dict(entry), _Printer())
+        self._animations.append((entry, future))
         self.progress.say(f'animation of {entry["name"]}: rendering in the background')
 
     def frames(self, experiments, configurations):
         """Render the cell's frames along the last executed run of ``experiments``."""
         last = next((e for e in reversed(experiments) if e.get('executed_file')), None)
         if last is not None:
-            self._frames = self._pool.submit(_frames, self.out, last['executed_file'], configurations)
+            self._frames = self._pool.submit(_timed, study_media.frames, self.out, last['executed_file'],
+                                             configurations)
 
     def collect(self, results):
         """Wait for every render; put its paths, or why it is missing, into ``results``.
@@ -72,7 +68,7 @@ class BackgroundRenderer:
         meta.setdefault('render_seconds', 0.0)
         for entry, future in self._animations:
             try:
-                entry['animation'], entry['animation_frames'], seconds = future.result()
+                (entry['animation'], entry['animation_frames']), seconds = future.result()
                 meta['render_seconds'] += seconds
                 self.progress.say(f'animation of {entry["name"]}: {entry["animation_frames"]} frames in '
                                   f'{seconds:.1f} s ({entry["animation"]})')
