@@ -18,10 +18,10 @@
    DMP-only, GMR-only and mixed, side by side with plain concatenation (jerk-limited
    rest-to-rest moves under the same v, a, j), at default options, 50 Hz finite differences.
    Targets: peak |q̈| <= 1.8 rad/s^2, RMS ||jerk|| <= 3.2 rad/s^3, duration <= plain; with
-   retime_skills each skill >= 25 % shorter than its taught timing (section 2, ret/taught) at
-   the same smoothness targets, the whole plan printed against 0.75 (its transfers and dwells
-   keep their time: measured 0.75-0.76). Each skill's own figures are printed too (the skills'
-   smoothness is the learning's).
+   retime_skills (each skill along its path, each free-space join where it makes the plan
+   shortest within the corner tolerance) the whole plan, dwells included, >= 25 % shorter than
+   at taught timing at the same smoothness targets (and each skill on its own: section 2,
+   ret/taught). Each skill's own figures are printed too (their smoothness is the learning's).
 4. Service latency of the same sequence through real lfd and blend node processes (one run
    of each node, servers waited for before the first call). Target: median <= 0.5 s.
 Usage: tools/env.sh python bench/bench_blend.py
@@ -243,7 +243,8 @@ def bench_sequence(skills):
                                 f'jerk {"ok" if m.rms_jerk <= TARGET_RMS_JERK else "MISSED"}',
                                 f'T {"ok" if m.duration <= p.duration else "MISSED"}'])
             if label == 'retimed':
-                ok += f', whole plan vs taught {m.duration / b.duration:.3f} (the 0.75 target is per skill: section 2)'
+                ratio = m.duration / b.duration
+                ok += f', vs taught {ratio:.3f} {"ok" if ratio <= TARGET_RETIME else "MISSED"} (<= {TARGET_RETIME})'
             core = wall if label == 'blended' else 0.0
             print(f'{plan:6s} {label:9s} {m.duration:7.2f} {m.peak_acceleration.max():9.2f} {m.rms_jerk:8.2f} '
                   f'{m.max_velocity_jump:7.3f} {m.duration / p.duration:7.3f} {core:6.3f}  {ok}')

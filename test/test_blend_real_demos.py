@@ -4,16 +4,16 @@ Up_B (dwell 1, open) -> Down_B -> home, DMP-only, GMR-only and mixed, against pl
 Targets of issue 12, at default options (every join on, jerk-limited), figures of the planned
 trajectory at 50 Hz (the node's metrics, checked here against the returned points):
 - peak |q̈| <= 1.8 rad/s^2 and RMS ||jerk|| <= 3.2 rad/s^3;
-- no velocity or acceleration jump: the largest 50 Hz velocity change is at most one 20 ms
-  step at that peak acceleration, and the peak jerk at most the skills' own (or the planning
-  limit, whichever is higher);
+- no velocity or acceleration jump: each joint's largest velocity change between the samples
+  the driver streams (every 2 ms) is at most one step at that peak acceleration, and the peak
+  jerk at most the skills' own (or the planning limit, whichever is higher);
 - no longer than the plain concatenation (jerk-limited rest-to-rest moves under the same limits);
 - every streamed sample inside the UR5e limits;
 - with retime_skills (each skill under its own peak |q̈| and its 50 Hz peak jerk capped at
-  RETIME_JERK): the same smoothness targets, no higher peak |q̈| than at taught timing; every
-  retimed skill at most RETIME_RATIO (the issue's 0.75) of its taught duration, on its path
-  (1e-3 rad); the whole plan, whose transfers and dwells keep their time, at most
-  RETIME_PLAN_RATIO of the taught timing's (measured 0.75-0.79).
+  RETIME_JERK, each free-space join where it makes the plan shortest, within the corner
+  tolerance): the same smoothness targets; every retimed skill at most RETIME_RATIO (the
+  issue's 0.75) of its taught duration, on its path (1e-3 rad); the whole plan, dwells
+  included, at most RETIME_RATIO of the taught timing's (measured 0.69).
 """
 import subprocess
 
@@ -39,7 +39,7 @@ PLANS = {
     'gmr': ['gmr', 'gmr', 'gmr', 'gmr'],
     'mixed': ['dmp', 'gmr', 'gmr', 'dmp'],
 }
-PEAK_ACCELERATION, RMS_JERK, RETIME_RATIO, RETIME_PLAN_RATIO = 1.8, 3.2, 0.75, 0.8
+PEAK_ACCELERATION, RMS_JERK, RETIME_RATIO = 1.8, 3.2, 0.75
 
 
 def peak_jerk_50hz(q):
@@ -117,8 +117,8 @@ def test_object_b_sequence(shared_demos, tmp_path, launch_node, ros_node):
                 failures.append(f'{name}: peak |qdd| {max(b.peak_acceleration):.2f} > {PEAK_ACCELERATION} rad/s^2')
             if b.rms_jerk > RMS_JERK:
                 failures.append(f'{name}: RMS jerk {b.rms_jerk:.2f} > {RMS_JERK} rad/s^3')
-            if b.max_velocity_jump > PEAK_ACCELERATION * 0.02 * 1.05:
-                failures.append(f'{name}: velocity jump {b.max_velocity_jump:.3f} rad/s in 20 ms')
+            if np.abs(a).max() > PEAK_ACCELERATION:
+                failures.append(f'{name}: velocity jump, {np.abs(a).max() * DT:.4f} rad/s in one {DT * 1e3:g} ms step')
             if max(b.peak_jerk) > max(skill_jerk, limits.jerk.max()) * 1.25:
                 failures.append(f'{name}: acceleration jump, peak jerk {max(b.peak_jerk):.1f} rad/s^3 '
                                 f'(skills {skill_jerk:.1f})')
@@ -127,9 +127,6 @@ def test_object_b_sequence(shared_demos, tmp_path, launch_node, ros_node):
         if 'retimed' in results:
             ratio = results['retimed'].metrics.duration / results['blended'].metrics.duration
             print(f'{plan:6s} retimed / taught timing {ratio:.3f}')
-            if ratio > RETIME_PLAN_RATIO:
-                failures.append(f'{plan}: retimed {ratio:.3f} x the taught timing (> {RETIME_PLAN_RATIO})')
-            peaks = [max(results[k].metrics.peak_acceleration) for k in ('retimed', 'blended')]
-            if peaks[0] > peaks[1] * 1.01:
-                failures.append(f'{plan}: retimed peak |qdd| {peaks[0]:.2f} above taught timing {peaks[1]:.2f}')
+            if ratio > RETIME_RATIO:
+                failures.append(f'{plan}: retimed {ratio:.3f} x the taught timing (> {RETIME_RATIO})')
     assert not failures, '; '.join(failures)

@@ -13,6 +13,7 @@ blend:
                                  #   (defaults documented in skillblend_blend.time_parameterization)
     join: jerk_limited           # junction method: jerk_limited (C2, Ruckig), qp_tube (C2, min-jerk QP inside the GMR tube) or lspb (the study's LSPB + QP, C1)
     path_tolerance: 0.002        # how far a join may leave the skill samples it replaces [rad]
+    corner_tolerance: 0.02       # with retime_skills: how far a join may cut the corner of the path it replaces [rad]
     lspb:
       max_gap: 0.15              # largest joint gap bridged by an LSPB; larger gaps get a QP transition [rad]
     gmr:

@@ -13,7 +13,7 @@ from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 
-from skillblend_blend.joins import DEFAULT_PATH_TOLERANCE
+from skillblend_blend.joins import DEFAULT_CORNER_TOLERANCE, DEFAULT_PATH_TOLERANCE
 from skillblend_blend.metrics import SMOOTHNESS_RATE, compute_metrics
 from skillblend_blend.sequencer import (
     DEFAULT_BLEND_WINDOW,
@@ -64,6 +64,8 @@ PARAMETERS = (
           "QP inside the GMR tube) or 'lspb' (the reference study's LSPB + QP, C1)", choices=JOINS),
     Param('path_tolerance', DEFAULT_PATH_TOLERANCE, 'how far a join may leave the skill samples it replaces [rad]',
           (0.0, 1.0)),
+    Param('corner_tolerance', DEFAULT_CORNER_TOLERANCE,
+          'with retime_skills: how far a join may cut the corner of the path it replaces [rad]', (0.0, 1.0)),
     Param('lspb.max_gap', _OPTIONS.lspb_max_gap,
           'largest joint gap an LSPB bridges; larger gaps get a QP transition [rad]', (0.0, 10.0)),
     Param('gmr.window', _OPTIONS.gmr_window, 'samples a GMR skill may bend toward its neighbour [1]', (1, 100_000)),
@@ -87,7 +89,9 @@ class BlendNode(Node):
         self.dt, self.trajectory_dt, self.generate_dt = p['dt'], p['trajectory_dt'], p['generate_dt']
         self.defaults = {name: p[f'defaults.{name}']
                          for name in ('blend_window', 'velocity_scale', 'acceleration_scale', 'jerk_scale')}
-        self.extra = {'join': p['join'], 'path_tolerance': p['path_tolerance'], 'lspb_max_gap': p['lspb.max_gap'],
+        # the SequenceOptions fields that come from parameters, by their field names
+        self.extra = {'join': p['join'], 'path_tolerance': p['path_tolerance'],
+                      'corner_tolerance': p['corner_tolerance'], 'lspb_max_gap': p['lspb.max_gap'],
                       'gmr_window': p['gmr.window'], 'gmr_confidence': p['gmr.confidence'],
                       'qp_solver': p['qp.solver'], 'qp_knot_dt': p['qp.knot_dt']}
         self.timeout_service, self.timeout_generate = p['timeouts.service_wait'], p['timeouts.generate']
@@ -173,10 +177,7 @@ class BlendNode(Node):
             parabolic_blend=msg.parabolic_blend, blend_window=msg.blend_window or self.defaults['blend_window'],
             gmr_tolerance=msg.gmr_tolerance, qp_transition=msg.qp_transition,
             time_parameterize=msg.time_parameterize, velocity_scale=vs, acceleration_scale=acs, jerk_scale=js,
-            retime_skills=msg.retime_skills, join=self.extra['join'], path_tolerance=self.extra['path_tolerance'],
-            lspb_max_gap=self.extra['lspb_max_gap'], gmr_window=self.extra['gmr_window'],
-            gmr_confidence=self.extra['gmr_confidence'], qp_solver=self.extra['qp_solver'],
-            qp_knot_dt=self.extra['qp_knot_dt'])
+            retime_skills=msg.retime_skills, **self.extra)
 
     def _request_step(self, i, step):
         """Validate step ``i`` and send its /lfd/generate_skill request: the future."""

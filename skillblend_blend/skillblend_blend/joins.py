@@ -13,6 +13,11 @@ Two methods, chosen by ``SequenceOptions.join``:
        stays inside the span of the samples it replaces (plus ``path_tolerance``) is used, so a
        skill ending in motion is brought to a dwell without overshooting its end and back
        (pairs of windows, fewest replaced samples first; the least overshoot if none fits).
+       With ``retime_skills`` the plan is made for speed: of the pairs that fit, the one that
+       makes the plan shortest, rest ends included (the move leaves the skill in motion
+       instead of stopping at its end), as long as no sample of the move is further than
+       ``corner_tolerance`` from the path it replaces. A step with a duration keeps the
+       taught rule at its joins.
     With ``time_parameterize`` off the move takes at least as long as the baseline's
     rest-to-rest move over the same gap. Position, velocity and acceleration are continuous at
     every seam (rest ends, dwells and gripper events included).
@@ -41,6 +46,10 @@ from skillblend_blend.time_parameterization import Limits, trapezoid_move
 #: How far a join may leave the samples it replaces [rad, per joint]: the Ruckig window search
 #: and the LSPB via points without a GMR covariance. 2 mrad is about 2 mm at the UR5e's reach.
 DEFAULT_PATH_TOLERANCE = 2e-3
+#: How far a join made for speed (``retime_skills``) may cut the corner of the path it replaces
+#: [rad, per joint]. Measured on the real object-B plans: the joins chosen at 20 mrad leave the
+#: path by at most 7.3 mm at the flange, and make the retimed plans 0.69 x their taught timing.
+DEFAULT_CORNER_TOLERANCE = 2e-2
 #: Windows tried per moving side, in multiples of blend_window (0 = the whole skill kept).
 WINDOW_MULTIPLES = (0, 1, 2, 4, 8, 16, 32)
 #: Largest part of a skill a jerk-limited join may replace at one end [1].
@@ -94,6 +103,7 @@ class Side:
     rest: bool
     cov: np.ndarray | None = None
     n_piece: int = 0  # samples of the piece itself at the end of ``q`` (before) [1]
+    keep_timing: bool = False  # a step with a duration: its join replaces as little as it can
 
 
 def close(before, after, index, opts, limits, dt):
@@ -177,25 +187,15 @@ def _close_jerk_limited(out, nxt, before, after, index, gap, residual, prefix, d
     # moving back toward the gap is entered further in, the other side kept whole).
     pairs = sorted({(min(ma * opts.blend_window, wa_max), min(mb * opts.blend_window, wb_max))
                     for ma in WINDOW_MULTIPLES for mb in WINDOW_MULTIPLES}, key=lambda p: (p[0] + p[1], max(p)))
-    best = None
-    for wa, wb in pairs:
-        a_state = jerk_limited.boundary_state(out[:len(out) - wa], dt, 'end')
-        b_state = jerk_limited.boundary_state(nxt[wb:], dt, 'start')
-        try:
-            traj = jerk_limited.plan(*a_state, *b_state, limits, dt, floor)
-        except jerk_limited.MoveError as exc:
-            raise SequenceError(f'junction {index} ({before.name} -> {after.name}): {exc}') from None
-        span = np.vstack([out[len(out) - wa - 1:], nxt[:wb + 1]])
-        lo, hi = span.min(axis=0), span.max(axis=0)
-        ext = traj.position_extrema
-        excess = max(0.0, float(np.max(lo - [e.min for e in ext])), float(np.max([e.max for e in ext] - hi)))
-        if best is None or excess < best[0] - 1e-12:
-            best = (excess, wa, wb, traj, a_state[0], b_state[0])
-        if excess <= opts.path_tolerance:
-            break
-    excess, wa, wb, traj, qa, qb = best
+    fastest = opts.retime_skills and not (before.keep_timing or after.keep_timing)
+    try:
+        excess, wa, wb, traj, qa, qb, corner = _windows(out, nxt, pairs, fastest, floor, opts, limits, dt)
+    except jerk_limited.MoveError as exc:
+        raise SequenceError(f'junction {index} ({before.name} -> {after.name}): {exc}') from None
     keep = len(out) - wa
     text = f'windows {wa}/{wb}, beyond the replaced span {excess * 1e3:.1f} mrad'
+    if fastest:
+        text += f', off its path {corner * 1e3:.1f} mrad'
     if opts.join == 'qp_tube':
         bridge = _qp_tube(out, nxt, before, after, wa, wb, max(traj.duration, floor), opts, limits, dt)
         if isinstance(bridge, np.ndarray):
@@ -207,6 +207,57 @@ def _close_jerk_limited(out, nxt, before, after, index, gap, residual, prefix, d
     junction = Junction(index, before.name, after.name, gap, residual, prefix + 'jerk_limited', mv.duration,
                         '; '.join(detail + [text]))
     return np.vstack([out[:keep], mv.q[1:-1]]), nxt[wb:], junction, keep
+
+
+def _windows(out, nxt, pairs, fastest, floor, opts, limits, dt):
+    """The window pair a jerk-limited join uses: (excess, wa, wb, traj, qa, qb, corner).
+
+    At taught timing: the first pair (fewest replaced samples) whose move stays inside the
+    span of the samples it replaces plus ``path_tolerance``, else the one that leaves it
+    least. For speed (``fastest``), from there: the pair inside that span that makes the plan
+    shortest (move duration minus the samples it replaces) and whose move stays within
+    ``corner_tolerance`` of the path it replaces (:func:`_corner_deviation`): the samples of
+    both windows joined where they meet by the (0, 0) pair's move.
+    """
+    moves = []
+    best = None
+    for wa, wb in pairs:
+        a_state = jerk_limited.boundary_state(out[:len(out) - wa], dt, 'end')
+        b_state = jerk_limited.boundary_state(nxt[wb:], dt, 'start')
+        traj = jerk_limited.plan(*a_state, *b_state, limits, dt, floor)
+        span = np.vstack([out[len(out) - wa - 1:], nxt[:wb + 1]])
+        lo, hi = span.min(axis=0), span.max(axis=0)
+        ext = traj.position_extrema
+        excess = max(0.0, float(np.max(lo - [e.min for e in ext])), float(np.max([e.max for e in ext] - hi)))
+        moves.append((excess, wa, wb, traj, a_state[0], b_state[0], 0.0))
+        if best is None or excess < best[0] - 1e-12:
+            best = moves[-1]
+        if excess <= opts.path_tolerance and not fastest:
+            break
+    if not fastest or best[0] > opts.path_tolerance:
+        return best
+    first = moves[0]  # pairs start with (0, 0)
+    natural = jerk_limited.sample(first[3], first[4], first[5], dt).q
+    best = next(m for m in moves if m[0] <= opts.path_tolerance)
+
+    def saving(m):
+        return (m[1] + m[2]) * dt - m[3].duration
+
+    for m in sorted((m for m in moves if m[0] <= opts.path_tolerance), key=saving, reverse=True):
+        if saving(m) <= saving(best) + 1e-12:
+            break
+        _, wa, wb, traj, qa, qb, _ = m
+        bridge = jerk_limited.sample(traj, qa, qb, dt).q
+        corner = _corner_deviation(bridge, np.vstack([out[len(out) - wa - 1:], natural, nxt[:wb + 1]]))
+        if corner <= opts.corner_tolerance:
+            return m[:-1] + (corner,)
+    return best
+
+
+def _corner_deviation(bridge, path):
+    """Largest distance [rad] from a sample of ``bridge`` to the nearest of ``path`` (max over joints)."""
+    from scipy.spatial import cKDTree
+    return float(cKDTree(path).query(bridge, p=np.inf)[0].max())
 
 
 def _qp_tube(out, nxt, before, after, wa, wb, first_duration, opts, limits, dt):

@@ -18,7 +18,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from skillblend_blend import jerk_limited, joins, retime
-from skillblend_blend.joins import DEFAULT_PATH_TOLERANCE, Junction, SequenceError
+from skillblend_blend.joins import DEFAULT_CORNER_TOLERANCE, DEFAULT_PATH_TOLERANCE, Junction, SequenceError
 from skillblend_blend.time_parameterization import RETIME_JERK, Limits
 
 __all__ = ['SkillTrajectory', 'SequenceOptions', 'SequenceResult', 'GripperEvent', 'Junction', 'SequenceError',
@@ -89,12 +89,16 @@ class SequenceOptions:
     retime_skills : bool
         Replay each skill along its path as fast as its own taught peak |q̈| and jerk allow
         (:func:`retime_limits`; capped by a scale only where one is set), never slower than
-        taught; steps with a duration keep it.
+        taught, and join it where that makes the plan shortest (within ``corner_tolerance``);
+        steps with a duration keep it, and their joins keep as much of them as they can.
     join : str
         'jerk_limited' (default, Ruckig), 'qp_tube' (the same windows, joined by a minimum-jerk
         QP that keeps the replaced part inside the GMR tube) or 'lspb' (the study's method).
     path_tolerance : float
         How far a join may leave the samples it replaces [rad] (joins.DEFAULT_PATH_TOLERANCE).
+    corner_tolerance : float
+        With ``retime_skills``: how far a join may cut the corner of the path it replaces [rad]
+        (joins.DEFAULT_CORNER_TOLERANCE).
     lspb_max_gap, gmr_window, gmr_confidence, qp_solver, qp_knot_dt
         As the blend node's parameters of the same names.
     """
@@ -110,6 +114,7 @@ class SequenceOptions:
     retime_skills: bool = False
     join: str = 'jerk_limited'
     path_tolerance: float = DEFAULT_PATH_TOLERANCE
+    corner_tolerance: float = DEFAULT_CORNER_TOLERANCE
     lspb_max_gap: float = 0.15
     gmr_window: int = 150
     gmr_confidence: float = 0.95
@@ -133,6 +138,8 @@ class SequenceOptions:
             raise SequenceError(f'join must be one of {JOINS}, not {out.join!r}')
         if not (np.isfinite(out.path_tolerance) and out.path_tolerance > 0):
             raise SequenceError('path_tolerance must be > 0 rad')
+        if not (np.isfinite(out.corner_tolerance) and out.corner_tolerance >= 0):
+            raise SequenceError('corner_tolerance must be >= 0 rad')
         if not 0.0 < out.gmr_confidence < 1.0:
             raise SequenceError('gmr_confidence must be in (0, 1)')
         out.limits()
@@ -220,7 +227,7 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
             raise SequenceError(f"step {i}: gripper must be '', 'open' or 'close', not {skill.gripper!r}")
         if not (np.isfinite(skill.dwell) and skill.dwell >= 0):
             raise SequenceError(f'step {i}: dwell must be >= 0 s')
-        pieces.append(_Piece(q, skill.name or f'step {i}', cov=cov))
+        pieces.append(_Piece(q, skill.name or f'step {i}', cov=cov, keep_timing=skill.keep_timing))
         stop = skill.dwell > 0 or skill.gripper or (i == len(skills) - 1 and end is None)
         if stop:
             hold = max(int(round(skill.dwell / dt)), 0)
@@ -272,6 +279,7 @@ class _Piece:
     rest: bool = False
     cov: np.ndarray | None = None
     event: str = ''
+    keep_timing: bool = False
 
 
 def _configuration(q, what, limits):
@@ -325,8 +333,8 @@ def _join(pieces, opts, limits, dt, blended):
     for k in range(1, len(pieces)):
         prev, piece = pieces[k - 1], pieces[k]
         if blended:
-            before = joins.Side(out, prev.name, prev.rest, prev.cov, n_piece)
-            after = joins.Side(piece.q, piece.name, piece.rest, piece.cov)
+            before = joins.Side(out, prev.name, prev.rest, prev.cov, n_piece, prev.keep_timing)
+            after = joins.Side(piece.q, piece.name, piece.rest, piece.cov, keep_timing=piece.keep_timing)
             out, nxt, junction, bridge_start = joins.close(before, after, k - 1, opts, limits, dt)
             junctions.append(junction)
         else:

@@ -7,4 +7,4 @@ bool time_parameterize     # retime transfers and blends as fast as the limits a
 float64 velocity_scale     # fraction of the UR5e joint velocity limits in use, 0 = default
 float64 acceleration_scale # fraction of the UR5e joint acceleration limits in use, 0 = default
 float64 jerk_scale         # fraction of the UR5e joint jerk limits (ur5e.JERK_LIMITS) in use, 0 = default
-bool retime_skills         # play each skill along its learned path faster, at its own taught peak |qdd| and jerk (capped by the scales set here); false = taught timing
+bool retime_skills         # play each skill along its learned path faster, at its own taught peak |qdd| and jerk (capped by the scales set here), joined where that is shortest (within the blend node's corner_tolerance); false = taught timing

@@ -1,0 +1,82 @@
+"""Joins made for speed (retime_skills): shorter, C2, inside the limits and within corner_tolerance.
+
+With retime_skills a jerk-limited join takes the window pair that makes the plan shortest, as
+long as its move stays within ``corner_tolerance`` of the path it replaces. The path it replaces
+is what the same plan does with no corner cut at all (corner_tolerance 0): the expectations
+here come from that plan and the limits alone.
+"""
+import numpy as np
+import pytest
+
+from skillblend_blend.sequencer import SequenceError, SequenceOptions, SkillTrajectory, sequence
+from skillblend_blend.time_parameterization import RETIME_JERK, Limits
+from skillblend_driver import ur5e
+
+DT = 0.002
+
+
+def reaches():
+    """home -> up -> down -> home through free space: two slow-ended reaches (rest at both ends)."""
+    a = ur5e.HOME + np.array([0.3, -0.1, 0.0, 0.14, -0.03, -1.2])
+    b = a + np.array([0.5, 0.45, 0.43, -0.88, 0.0, 0.36])
+    out = []
+    for q0, q1, T, name in ((a, b, 5.0, 'up'), (b + np.array([0.2, -0.1, 0.1, 0.0, 0.1, 0.0]), a, 4.5, 'down')):
+        t = np.arange(0, T + DT / 2, DT)
+        x = t / T
+        x = x ** 3 * (10 - 15 * x + 6 * x ** 2)
+        out.append(SkillTrajectory(t, q0 + np.outer(x, q1 - q0), None, name, 'dmp'))
+    return out
+
+
+def plan(steps, **options):
+    return sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(retime_skills=True, **options), DT)
+
+
+def distance_to(path, q):
+    """Largest distance [rad] (max over joints) from a sample of ``q`` to the nearest of ``path``."""
+    return max(np.abs(path - x).max(axis=1).min() for x in q[::5])
+
+
+def test_joins_for_speed_are_shorter_within_the_corner_tolerance():
+    steps = reaches()
+    exact = plan(steps, corner_tolerance=0.0)
+    tolerance = 0.005  # small enough to bind here (at 0.02 the cut is 16 mrad)
+    fast = plan(steps, corner_tolerance=tolerance)
+    # every junction between the skills and the rest ends is in free space: each is cut
+    assert fast.t[-1] < exact.t[-1] - 1.0, (fast.t[-1], exact.t[-1])
+    assert plan(steps).t[-1] < fast.t[-1]  # a wider tolerance, a shorter plan
+    assert all('off its path' in j.detail for j in fast.junctions if j.method.endswith('jerk_limited'))
+    # on the path the exact plan takes, to within the tolerance (plus the step between samples)
+    step = np.abs(np.diff(exact.q, axis=0)).max()
+    assert distance_to(exact.q, fast.q) <= tolerance + step
+    assert distance_to(exact.q, fast.q) > 2 * step  # it did cut the corners
+    # C2 and inside the limits: the planning limits, the retimed skills' jerk ceiling
+    limits = Limits.ur5e()
+    v = np.diff(fast.q, axis=0) / DT
+    a = np.diff(v, axis=0) / DT
+    assert np.all(np.abs(v) <= limits.velocity * (1 + 1e-6))
+    assert np.all(np.abs(a) <= limits.acceleration * 1.02)
+    assert np.abs(np.diff(a, axis=0)).max() <= max(RETIME_JERK, limits.jerk.max()) * DT * 1.02
+    assert np.allclose(fast.q[0], ur5e.HOME) and np.allclose(fast.q[-1], ur5e.HOME)
+
+
+def test_taught_timing_and_steps_with_a_duration_keep_the_fewest_replaced_samples():
+    steps = reaches()
+    taught = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(corner_tolerance=0.5), DT)
+    np.testing.assert_array_equal(taught.q, sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(), DT).q)
+    assert not any('off its path' in j.detail for j in taught.junctions)
+    # a step that asked for its duration: the joins next to it replace as little as at taught timing
+    steps[0].keep_timing = True
+    exact, fast = plan(steps, corner_tolerance=0.0), plan(steps)
+    kept = [j for j in fast.junctions if 'up' in (j.before, j.after) and j.method.endswith('jerk_limited')]
+    assert kept and all('off its path' not in j.detail for j in kept)
+    for j, e in zip(fast.junctions, exact.junctions):
+        if j in kept:
+            assert j.detail == e.detail and j.duration == e.duration
+
+
+def test_bad_corner_tolerance():
+    with pytest.raises(SequenceError, match='corner_tolerance'):
+        plan(reaches(), corner_tolerance=-0.01)
+    with pytest.raises(SequenceError, match='corner_tolerance'):
+        plan(reaches(), corner_tolerance=float('nan'))
