@@ -36,6 +36,7 @@ admittance:
                                # so a sim slower than real time stays consistent); 0 = measured intervals
       max_dt: 0.02             # [s] longest step with measured intervals (gaps are clamped)
       pose_timeout: 0.5        # [s] enable needs /wrench and /tcp_pose newer than this
+      stream_wait: 5.0         # [s] how long enable waits for them to be that recent (nodes just started)
       enable_twist_service: /driver/enable_twist  # std_srvs/SetBool the driver obeys /cmd_twist by;
                                                   # '' = no handshake (a twist consumer without a gate)
       enable_twist_timeout: 2.0                   # [s] enable waits this long for it to appear and answer

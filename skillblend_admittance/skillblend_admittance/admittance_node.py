@@ -21,6 +21,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.task import Future
 from std_srvs.srv import SetBool, Trigger
 
 from skillblend_admittance import admittance
@@ -34,6 +35,8 @@ from skillblend_driver.subscriber_node import SubscriberNode
 
 # Defaults come from the cores' dataclasses; the group prefix picks the dataclass.
 _A, _F = AdmittanceParams(), FtFilterParams()
+#: How often enable looks again for the streams while it waits for them [s].
+STREAM_POLL = 0.05
 
 
 def _list(values):
@@ -80,6 +83,8 @@ PARAMETERS = (
     Param('control.max_dt', 0.02, 'longest integration step [s] with measured intervals; longer gaps are clamped',
           (1e-4, 1.0)),
     Param('control.pose_timeout', 0.5, 'enable needs /wrench and /tcp_pose newer than this [s]', (0.01, 60.0)),
+    Param('control.stream_wait', 5.0, 'how long enable waits for them to be that recent (streams of nodes just '
+          'started are still being matched) [s]', (0.0, 60.0)),
     Param('control.enable_twist_service', '/driver/enable_twist',
           "std_srvs/SetBool the driver obeys /cmd_twist by; '' = no handshake (a consumer without a gate)"),
     Param('control.enable_twist_timeout', 2.0, 'how long enable waits for that service to appear and answer [s]',
@@ -100,6 +105,7 @@ class AdmittanceNode(Node):
         self.max_dt = float(group['control']['max_dt'])
         self.fixed_dt = float(group['control']['dt'])
         self.pose_timeout = float(group['control']['pose_timeout'])
+        self.stream_wait = float(group['control']['stream_wait'])
         self.gate_timeout = float(group['control']['enable_twist_timeout'])
         gate = str(group['control']['enable_twist_service'])
 
@@ -162,6 +168,23 @@ class AdmittanceNode(Node):
             return f'the driver refused ({name}): {result.message if result is not None else "no response"}'
         return ''
 
+    async def _stale_stream(self):
+        """'' once /wrench and /tcp_pose are both recent (waiting up to stream_wait), else the stale one."""
+        deadline = self._now() + self.stream_wait
+        while True:
+            now = self._now()
+            with self._lock:
+                times = (('/wrench', self.last_wrench_time), ('/tcp_pose', self.pose_time))
+            stale = [what for what, t in times if t is None or now - t > self.pose_timeout]
+            if not stale or now >= deadline:
+                return stale[0] if stale else ''
+            future = Future()
+            timer = self.create_timer(STREAM_POLL, lambda f=future: f.done() or f.set_result(None))
+            try:
+                await future
+            finally:
+                self.destroy_timer(timer)
+
     async def on_enable(self, request, response):
         self.requests += 1
         ticket = self.requests
@@ -174,12 +197,12 @@ class AdmittanceNode(Node):
             if failure:
                 response.message += f', but the driver did not confirm twists off: {failure}'
             return response
-        now = self._now()
-        for what, t in (('/wrench', self.last_wrench_time), ('/tcp_pose', self.pose_time)):
-            if t is None or now - t > self.pose_timeout:
-                response.success = False
-                response.message = f'no recent {what} (is the driver running?): admittance not enabled'
-                return response
+        stale = await self._stale_stream()
+        if stale:
+            response.success = False
+            response.message = (f'no recent {stale} within {self.stream_wait:g} s (is the driver running?): '
+                                'admittance not enabled')
+            return response
         failure = await self._gate(True)
         if not failure and ticket != self.requests:
             failure = 'a later enable/disable request came while the driver answered'

@@ -68,10 +68,10 @@ class FakeDriver:
 
 
 def test_admittance_node_end_to_end(launch_node, ros_node):
-    node = launch_node('skillblend_admittance', 'admittance')
+    node = launch_node('skillblend_admittance', 'admittance', {'control.stream_wait': 0.5})
     enable = ros_node.create_client(SetBool, '/admittance/enable')
     res = call_service(ros_node, enable, SetBool.Request(data=True))
-    assert not res.success and 'no recent /wrench' in res.message
+    assert not res.success and 'no recent /wrench within 0.5 s' in res.message
     drv = FakeDriver(ros_node)
     deadline = time.monotonic() + 10
     while drv.wrench_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
@@ -132,6 +132,25 @@ def test_admittance_node_end_to_end(launch_node, ros_node):
     drv.settle()
     assert drv.twists == []
 
+
+
+def test_enable_waits_for_streams_that_start_late(launch_node, ros_node):
+    # Asked right after the nodes came up, before the first /wrench: enable waits for the
+    # streams (control.stream_wait) instead of failing at once.
+    launch_node('skillblend_admittance', 'admittance', {'control.stream_wait': 30.0})
+    enable = ros_node.create_client(SetBool, '/admittance/enable')
+    drv = FakeDriver(ros_node)
+    deadline = time.monotonic() + 10
+    while drv.wrench_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        rclpy.spin_once(ros_node, timeout_sec=0.05)
+    assert enable.wait_for_service(timeout_sec=10.0)
+    future = enable.call_async(SetBool.Request(data=True))
+    drv.settle(1.0)  # nothing published yet
+    assert not future.done(), future.result()
+    while not future.done():
+        drv.run(BIAS, 0.05)
+    assert future.result().success, future.result().message
+    assert drv.gate_calls == [(True, 0)]
 
 def test_enable_needs_the_driver_twist_gate_and_survives_a_sensor_zeroing(launch_node, ros_node):
     node = launch_node('skillblend_admittance', 'admittance', {'control.enable_twist_timeout': 1.0})
