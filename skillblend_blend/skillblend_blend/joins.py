@@ -16,8 +16,9 @@ Two methods, chosen by ``SequenceOptions.join``:
        With ``retime_skills`` the plan is made for speed: of the pairs that fit, the one that
        makes the plan shortest, rest ends included (the move leaves the skill in motion
        instead of stopping at its end), as long as no sample of the move is further than
-       ``corner_tolerance`` from the path it replaces. A step with a duration keeps the
-       taught rule at its joins.
+       ``corner_tolerance`` from the path it replaces. The joins next to a step with a
+       duration, a dwell or a gripper event keep the taught rule: the arm's way into and out
+       of where it stops to act is not cut.
     With ``time_parameterize`` off the move takes at least as long as the baseline's
     rest-to-rest move over the same gap. Position, velocity and acceleration are continuous at
     every seam (rest ends, dwells and gripper events included).
@@ -103,7 +104,9 @@ class Side:
     rest: bool
     cov: np.ndarray | None = None
     n_piece: int = 0  # samples of the piece itself at the end of ``q`` (before) [1]
-    keep_timing: bool = False  # a step with a duration: its join replaces as little as it can
+    # its joins replace as little as they can (taught rule) even with retime_skills: a step with
+    # a duration, or a hold (dwell, gripper event) where the arm stops to act
+    exact: bool = False
 
 
 def close(before, after, index, opts, limits, dt):
@@ -187,7 +190,7 @@ def _close_jerk_limited(out, nxt, before, after, index, gap, residual, prefix, d
     # moving back toward the gap is entered further in, the other side kept whole).
     pairs = sorted({(min(ma * opts.blend_window, wa_max), min(mb * opts.blend_window, wb_max))
                     for ma in WINDOW_MULTIPLES for mb in WINDOW_MULTIPLES}, key=lambda p: (p[0] + p[1], max(p)))
-    fastest = opts.retime_skills and not (before.keep_timing or after.keep_timing)
+    fastest = opts.retime_skills and not (before.exact or after.exact)
     try:
         excess, wa, wb, traj, qa, qb, corner = _windows(out, nxt, pairs, fastest, floor, opts, limits, dt)
     except jerk_limited.MoveError as exc:

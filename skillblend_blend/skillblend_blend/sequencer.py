@@ -90,7 +90,8 @@ class SequenceOptions:
         Replay each skill along its path as fast as its own taught peak |q̈| and jerk allow
         (:func:`retime_limits`; capped by a scale only where one is set), never slower than
         taught, and join it where that makes the plan shortest (within ``corner_tolerance``);
-        steps with a duration keep it, and their joins keep as much of them as they can.
+        steps with a duration keep it, and the joins next to them, a dwell or a gripper
+        event replace as little as they can.
     join : str
         'jerk_limited' (default, Ruckig), 'qp_tube' (the same windows, joined by a minimum-jerk
         QP that keeps the replaced part inside the GMR tube) or 'lspb' (the study's method).
@@ -227,12 +228,12 @@ def sequence(skills, start, end=None, options=None, dt=0.002):
             raise SequenceError(f"step {i}: gripper must be '', 'open' or 'close', not {skill.gripper!r}")
         if not (np.isfinite(skill.dwell) and skill.dwell >= 0):
             raise SequenceError(f'step {i}: dwell must be >= 0 s')
-        pieces.append(_Piece(q, skill.name or f'step {i}', cov=cov, keep_timing=skill.keep_timing))
+        pieces.append(_Piece(q, skill.name or f'step {i}', cov=cov, exact=skill.keep_timing))
         stop = skill.dwell > 0 or skill.gripper or (i == len(skills) - 1 and end is None)
         if stop:
             hold = max(int(round(skill.dwell / dt)), 0)
             pieces.append(_Piece(np.repeat(q[-1:], hold + 1, axis=0), f'{pieces[-1].name} rest', rest=True,
-                                 event=skill.gripper))
+                                 event=skill.gripper, exact=True))
     if end is not None:
         pieces.append(_Piece(end[None, :], 'end', rest=True))
     blended, junctions, events, jt = _join(pieces, opts, limits, dt, blended=True)
@@ -279,7 +280,7 @@ class _Piece:
     rest: bool = False
     cov: np.ndarray | None = None
     event: str = ''
-    keep_timing: bool = False
+    exact: bool = False  # joins.Side.exact
 
 
 def _configuration(q, what, limits):
@@ -333,8 +334,8 @@ def _join(pieces, opts, limits, dt, blended):
     for k in range(1, len(pieces)):
         prev, piece = pieces[k - 1], pieces[k]
         if blended:
-            before = joins.Side(out, prev.name, prev.rest, prev.cov, n_piece, prev.keep_timing)
-            after = joins.Side(piece.q, piece.name, piece.rest, piece.cov, keep_timing=piece.keep_timing)
+            before = joins.Side(out, prev.name, prev.rest, prev.cov, n_piece, prev.exact)
+            after = joins.Side(piece.q, piece.name, piece.rest, piece.cov, exact=piece.exact)
             out, nxt, junction, bridge_start = joins.close(before, after, k - 1, opts, limits, dt)
             junctions.append(junction)
         else:

@@ -60,6 +60,10 @@ def test_joins_for_speed_are_shorter_within_the_corner_tolerance():
     assert np.allclose(fast.q[0], ur5e.HOME) and np.allclose(fast.q[-1], ur5e.HOME)
 
 
+def cut_junctions(result):
+    return [j for j in result.junctions if 'off its path' in j.detail]
+
+
 def test_taught_timing_and_steps_with_a_duration_keep_the_fewest_replaced_samples():
     steps = reaches()
     taught = sequence(steps, ur5e.HOME, ur5e.HOME, SequenceOptions(corner_tolerance=0.5), DT)
@@ -73,6 +77,20 @@ def test_taught_timing_and_steps_with_a_duration_keep_the_fewest_replaced_sample
     for j, e in zip(fast.junctions, exact.junctions):
         if j in kept:
             assert j.detail == e.detail and j.duration == e.duration
+
+
+def test_the_way_into_and_out_of_a_gripper_event_is_not_cut():
+    # up (dwell, close) -> down: the arm stops at up's end to grasp; down starts 0.2 rad away.
+    # The junctions next to the hold keep the taught rule; only the free-space ones are cut.
+    steps = reaches()
+    steps[0].dwell, steps[0].gripper = 0.5, 'close'
+    exact, fast = plan(steps, corner_tolerance=0.0), plan(steps)
+    at_hold = [k for k, j in enumerate(fast.junctions) if 'up rest' in (j.before, j.after)]
+    assert len(at_hold) == 2 and fast.junctions[at_hold[1]].method.endswith('jerk_limited')
+    for k in at_hold:
+        assert fast.junctions[k].detail == exact.junctions[k].detail
+    assert {j.index for j in cut_junctions(fast)} == {0, len(fast.junctions) - 1}  # from and to home
+    assert fast.t[-1] < exact.t[-1]
 
 
 def test_bad_corner_tolerance():
