@@ -16,9 +16,10 @@ Two methods, chosen by ``SequenceOptions.join``:
        With ``retime_skills`` the plan is made for speed: of the pairs that fit, the one that
        makes the plan shortest, rest ends included (the move leaves the skill in motion
        instead of stopping at its end), as long as no sample of the move is further than
-       ``corner_tolerance`` from the path it replaces. The joins next to a step with a
-       duration, a dwell or a gripper event keep the taught rule: the arm's way into and out
-       of where it stops to act is not cut.
+       ``corner_tolerance`` from the path it replaces. Only transfers are cut (a gap wider
+       than ``corner_tolerance``): where two skills meet, and next to a step with a duration,
+       a dwell or a gripper event, the taught rule stays, so the arm's way into and out of
+       where it acts (a grasp, the bottom of an insertion) is not cut.
     With ``time_parameterize`` off the move takes at least as long as the baseline's
     rest-to-rest move over the same gap. Position, velocity and acceleration are continuous at
     every seam (rest ends, dwells and gripper events included).
@@ -190,7 +191,9 @@ def _close_jerk_limited(out, nxt, before, after, index, gap, residual, prefix, d
     # moving back toward the gap is entered further in, the other side kept whole).
     pairs = sorted({(min(ma * opts.blend_window, wa_max), min(mb * opts.blend_window, wb_max))
                     for ma in WINDOW_MULTIPLES for mb in WINDOW_MULTIPLES}, key=lambda p: (p[0] + p[1], max(p)))
-    fastest = opts.retime_skills and not (before.exact or after.exact)
+    # Only a transfer is cut: where two skills meet (within the corner tolerance) they were taught
+    # to pass through that point (the bottom of an insertion), and a cut would skip it.
+    fastest = opts.retime_skills and not (before.exact or after.exact) and residual > opts.corner_tolerance
     try:
         excess, wa, wb, traj, qa, qb, corner = _windows(out, nxt, pairs, fastest, floor, opts, limits, dt)
     except jerk_limited.MoveError as exc:

@@ -15,17 +15,19 @@ from skillblend_driver import ur5e
 DT = 0.002
 
 
+def reach(q0, q1, T, name):
+    """A slow-ended reach q0 -> q1 in T s (quintic timing: rest at both ends)."""
+    t = np.arange(0, T + DT / 2, DT)
+    x = t / T
+    x = x ** 3 * (10 - 15 * x + 6 * x ** 2)
+    return SkillTrajectory(t, q0 + np.outer(x, q1 - q0), None, name, 'dmp')
+
+
 def reaches():
-    """home -> up -> down -> home through free space: two slow-ended reaches (rest at both ends)."""
+    """home -> up -> down -> home through free space: two reaches, 0.2 rad apart."""
     a = ur5e.HOME + np.array([0.3, -0.1, 0.0, 0.14, -0.03, -1.2])
     b = a + np.array([0.5, 0.45, 0.43, -0.88, 0.0, 0.36])
-    out = []
-    for q0, q1, T, name in ((a, b, 5.0, 'up'), (b + np.array([0.2, -0.1, 0.1, 0.0, 0.1, 0.0]), a, 4.5, 'down')):
-        t = np.arange(0, T + DT / 2, DT)
-        x = t / T
-        x = x ** 3 * (10 - 15 * x + 6 * x ** 2)
-        out.append(SkillTrajectory(t, q0 + np.outer(x, q1 - q0), None, name, 'dmp'))
-    return out
+    return [reach(a, b, 5.0, 'up'), reach(b + np.array([0.2, -0.1, 0.1, 0.0, 0.1, 0.0]), a, 4.5, 'down')]
 
 
 def plan(steps, **options):
@@ -91,6 +93,22 @@ def test_the_way_into_and_out_of_a_gripper_event_is_not_cut():
         assert fast.junctions[k].detail == exact.junctions[k].detail
     assert {j.index for j in cut_junctions(fast)} == {0, len(fast.junctions) - 1}  # from and to home
     assert fast.t[-1] < exact.t[-1]
+
+
+def test_where_two_skills_meet_the_corner_is_not_cut():
+    # down ends where up started: an insertion and its extraction meet at the bottom of the
+    # hole (no hold between them). That junction keeps the taught rule; the plan still goes
+    # through the meeting point.
+    # (2 mrad apart, as learned skills meet: the join has a gap to close there)
+    up = reaches()[0]
+    back = reach(up.q[-1] + 0.002, up.q[0], 4.5, 'back')
+    fast = plan([up, back])
+    meet = [j for j in fast.junctions if (j.before, j.after) == ('up', 'back')]
+    assert meet and 'off its path' not in meet[0].detail
+    # the plan reaches the turning point: as near as the uncut plan does
+    exact = plan([up, back], corner_tolerance=0.0)
+    assert np.abs(fast.q - up.q[-1]).max(axis=1).min() <= np.abs(exact.q - up.q[-1]).max(axis=1).min() + 1e-9
+    assert cut_junctions(fast)  # the transfers from and to home are still cut
 
 
 def test_bad_corner_tolerance():
