@@ -89,9 +89,10 @@ class SequenceOptions:
     retime_skills : bool
         Replay each skill along its path as fast as its own taught peak |q̈| and jerk allow
         (:func:`retime_limits`; capped by a scale only where one is set), never slower than
-        taught, and join it where that makes the plan shortest (within ``corner_tolerance``);
-        steps with a duration keep it, and the joins next to them, a dwell or a gripper
-        event replace as little as they can.
+        taught, and cut the corners of the transfers between skills where that makes the plan
+        shortest (within ``corner_tolerance``); steps with a duration keep it, and the joins
+        where skills meet, or next to such a step, a dwell or a gripper event, replace as
+        little as they can.
     join : str
         'jerk_limited' (default, Ruckig), 'qp_tube' (the same windows, joined by a minimum-jerk
         QP that keeps the replaced part inside the GMR tube) or 'lspb' (the study's method).

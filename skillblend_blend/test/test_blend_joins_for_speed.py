@@ -96,10 +96,9 @@ def test_the_way_into_and_out_of_a_gripper_event_is_not_cut():
 
 
 def test_where_two_skills_meet_the_corner_is_not_cut():
-    # down ends where up started: an insertion and its extraction meet at the bottom of the
-    # hole (no hold between them). That junction keeps the taught rule; the plan still goes
-    # through the meeting point.
-    # (2 mrad apart, as learned skills meet: the join has a gap to close there)
+    # back starts where up ended, as an extraction starts where its insertion ended (at the
+    # bottom of the hole, no hold between them), 2 mrad apart as learned skills meet. That
+    # junction keeps the taught rule: the plan still goes to the meeting point.
     up = reaches()[0]
     back = reach(up.q[-1] + 0.002, up.q[0], 4.5, 'back')
     fast = plan([up, back])
