@@ -195,37 +195,56 @@ def _close_jerk_limited(out, nxt, before, after, index, gap, residual, prefix, d
     # to pass through that point (the bottom of an insertion), and a cut would skip it.
     fastest = opts.retime_skills and not (before.exact or after.exact) and residual > opts.corner_tolerance
     try:
-        excess, wa, wb, traj, qa, qb, corner = _windows(out, nxt, pairs, fastest, floor, opts, limits, dt)
+        window, corner, mv = _windows(out, nxt, pairs, fastest, floor, opts, limits, dt)
     except jerk_limited.MoveError as exc:
         raise SequenceError(f'junction {index} ({before.name} -> {after.name}): {exc}') from None
+    wa, wb = window.wa, window.wb
     keep = len(out) - wa
-    text = f'windows {wa}/{wb}, beyond the replaced span {excess * 1e3:.1f} mrad'
+    text = f'windows {wa}/{wb}, beyond the replaced span {window.excess * 1e3:.1f} mrad'
     if fastest:
         text += f', off its path {corner * 1e3:.1f} mrad'
     if opts.join == 'qp_tube':
-        bridge = _qp_tube(out, nxt, before, after, wa, wb, max(traj.duration, floor), opts, limits, dt)
+        bridge = _qp_tube(out, nxt, before, after, wa, wb, max(window.traj.duration, floor), opts, limits, dt)
         if isinstance(bridge, np.ndarray):
             junction = Junction(index, before.name, after.name, gap, residual, prefix + 'qp_tube',
                                 (len(bridge) - 1) * dt, '; '.join(detail + [f'windows {wa}/{wb}']))
             return np.vstack([out[:keep], bridge[1:-1]]), nxt[wb:], junction, keep
         text += f'; qp_tube: {bridge}, the Ruckig move kept'
-    mv = jerk_limited.sample(traj, qa, qb, dt)
+    if mv is None:
+        mv = jerk_limited.sample(window.traj, window.qa, window.qb, dt)
     junction = Junction(index, before.name, after.name, gap, residual, prefix + 'jerk_limited', mv.duration,
                         '; '.join(detail + [text]))
     return np.vstack([out[:keep], mv.q[1:-1]]), nxt[wb:], junction, keep
 
 
+@dataclasses.dataclass
+class _Window:
+    """A candidate window pair: its Ruckig move and how far that leaves the replaced span [rad]."""
+
+    excess: float
+    wa: int
+    wb: int
+    traj: object  # ruckig.Trajectory
+    qa: np.ndarray
+    qb: np.ndarray
+
+    def saving(self, dt):
+        """Time [s] the pair takes off the plan: the samples it replaces minus its move."""
+        return (self.wa + self.wb) * dt - self.traj.duration
+
+
 def _windows(out, nxt, pairs, fastest, floor, opts, limits, dt):
-    """The window pair a jerk-limited join uses: (excess, wa, wb, traj, qa, qb, corner).
+    """The window pair a jerk-limited join uses: (:class:`_Window`, corner [rad], its sampled move or None).
 
     At taught timing: the first pair (fewest replaced samples) whose move stays inside the
     span of the samples it replaces plus ``path_tolerance``, else the one that leaves it
     least. For speed (``fastest``), from there: the pair inside that span that makes the plan
-    shortest (move duration minus the samples it replaces) and whose move stays within
-    ``corner_tolerance`` of the path it replaces (:func:`_corner_deviation`): the samples of
-    both windows joined where they meet by the (0, 0) pair's move.
+    shortest (:meth:`_Window.saving`) and whose move stays within ``corner_tolerance`` of the
+    path it replaces (:func:`_corner_deviation`): the samples of both windows joined where
+    they meet by the (0, 0) pair's move. The move is returned sampled where it was sampled for
+    that check.
     """
-    moves = []
+    windows = []
     best = None
     for wa, wb in pairs:
         a_state = jerk_limited.boundary_state(out[:len(out) - wa], dt, 'end')
@@ -235,29 +254,25 @@ def _windows(out, nxt, pairs, fastest, floor, opts, limits, dt):
         lo, hi = span.min(axis=0), span.max(axis=0)
         ext = traj.position_extrema
         excess = max(0.0, float(np.max(lo - [e.min for e in ext])), float(np.max([e.max for e in ext] - hi)))
-        moves.append((excess, wa, wb, traj, a_state[0], b_state[0], 0.0))
-        if best is None or excess < best[0] - 1e-12:
-            best = moves[-1]
+        windows.append(_Window(excess, wa, wb, traj, a_state[0], b_state[0]))
+        if best is None or excess < best.excess - 1e-12:
+            best = windows[-1]
         if excess <= opts.path_tolerance and not fastest:
             break
-    if not fastest or best[0] > opts.path_tolerance:
-        return best
-    first = moves[0]  # pairs start with (0, 0)
-    natural = jerk_limited.sample(first[3], first[4], first[5], dt).q
-    best = next(m for m in moves if m[0] <= opts.path_tolerance)
-
-    def saving(m):
-        return (m[1] + m[2]) * dt - m[3].duration
-
-    for m in sorted((m for m in moves if m[0] <= opts.path_tolerance), key=saving, reverse=True):
-        if saving(m) <= saving(best) + 1e-12:
+    if not fastest or best.excess > opts.path_tolerance:
+        return best, 0.0, None
+    first = windows[0]  # pairs start with (0, 0)
+    natural = jerk_limited.sample(first.traj, first.qa, first.qb, dt).q
+    fitting = [w for w in windows if w.excess <= opts.path_tolerance]
+    best = fitting[0]
+    for w in sorted(fitting, key=lambda w: w.saving(dt), reverse=True):
+        if w.saving(dt) <= best.saving(dt) + 1e-12:
             break
-        _, wa, wb, traj, qa, qb, _ = m
-        bridge = jerk_limited.sample(traj, qa, qb, dt).q
-        corner = _corner_deviation(bridge, np.vstack([out[len(out) - wa - 1:], natural, nxt[:wb + 1]]))
+        mv = jerk_limited.sample(w.traj, w.qa, w.qb, dt)
+        corner = _corner_deviation(mv.q, np.vstack([out[len(out) - w.wa - 1:], natural, nxt[:w.wb + 1]]))
         if corner <= opts.corner_tolerance:
-            return m[:-1] + (corner,)
-    return best
+            return w, corner, mv
+    return best, 0.0, None
 
 
 def _corner_deviation(bridge, path):
